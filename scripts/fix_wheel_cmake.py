@@ -1,3 +1,5 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
 """Rewrite the build-host Python paths hard-coded in the ROS 2 wheels' CMake files.
 
 The Kilted wheels on PyPI were built in a manylinux container whose Python lived
@@ -20,7 +22,9 @@ def fix(prefix: Path) -> int:
     """Rewrite every *.cmake under ``prefix/share``; return the number of files changed."""
     py_inc = sysconfig.get_paths()["include"]
     np_inc = numpy.get_include()
-    pat_np = re.compile(r"/opt/python/cp3\d+-cp3\d+/lib/python3\.\d+/site-packages/numpy/(_core|core)/include")
+    pat_np = re.compile(
+        r"/opt/python/cp3\d+-cp3\d+/lib/python3\.\d+/site-packages/numpy/(_core|core)/include"
+    )
     pat_py = re.compile(r"/opt/python/cp3\d+-cp3\d+/include/python3\.\d+")
     changed = 0
     for f in (prefix / "share").rglob("*.cmake"):
