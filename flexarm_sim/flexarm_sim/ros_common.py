@@ -1,0 +1,184 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
+"""Shared ROS glue of the flexarm nodes: QoS, topic names, stamps, clean shutdown.
+
+This is adapter code (it imports rclpy); the algorithms live in the ``core``
+packages. Every node of the graph uses these helpers so the topic contract of
+``docs/design.md`` is spelled in one place.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+#: QoS of every data topic of the contract: reliable, keep last 100, volatile.
+DATA_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE,
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+#: Topic names of the contract, relative to the graph namespace (default ``/flexarm``).
+TOPICS: dict[str, str] = {
+    "strain": "strain",
+    "potentiometer": "potentiometer",
+    "torque_command": "torque_command",
+    "state_estimate": "state_estimate",
+    "collision": "collision",
+    "ground_truth": "ground_truth",
+    "reference": "reference",
+    "controller_status": "controller_status",
+}
+
+#: Service names of the contract, relative to the namespace.
+SERVICES: dict[str, str] = {
+    "set_suspend": "set_suspend",
+    "inject_collision": "inject_collision",
+    "ukf_reset": "ukf/reset",
+    "plant_start": "plant/start",
+}
+
+DEFAULT_NAMESPACE = "/flexarm"
+JOINT_NAMES = ("joint1", "joint2")
+BASE_FRAME = "base"
+
+
+def ns_to_stamp(t_ns: int) -> Time:
+    """Return a ``builtin_interfaces/Time`` for an integer time in nanoseconds."""
+    t_ns = int(t_ns)
+    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+
+
+def stamp_to_ns(stamp: Time) -> int:
+    """Return the integer nanoseconds of a ``builtin_interfaces/Time``."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def sample_stamp(k: int, dt_ns: int) -> Time:
+    """Stamp of sample k: t_k = k * dt, exact in integer nanoseconds."""
+    return ns_to_stamp(int(k) * int(dt_ns))
+
+
+def sample_index(stamp: Time, dt_ns: int) -> int:
+    """Sample index k of a stamp (rounded to the nearest sample)."""
+    return int(round(stamp_to_ns(stamp) / int(dt_ns)))
+
+
+def dt_to_ns(dt_s: float) -> int:
+    """Sample period in integer nanoseconds (stamps never accumulate float error)."""
+    return int(round(float(dt_s) * 1e9))
+
+
+def finite_vector(values: Any, size: int) -> np.ndarray | None:
+    """Return ``values`` as a float array of length ``size`` if all entries are finite, else None."""
+    try:
+        arr = np.asarray(values, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        return None
+    if arr.shape != (size,) or not np.all(np.isfinite(arr)):
+        return None
+    return arr
+
+
+def nan_if_none(x: float | None) -> float:
+    """Map None to NaN (message fields for unknown values)."""
+    return math.nan if x is None else float(x)
+
+
+class Throttle:
+    """Call a log function at most once per ``period_s`` seconds (wall clock), counting the rest."""
+
+    def __init__(self, period_s: float = 1.0) -> None:
+        self.period_s = period_s
+        self._last: dict[str, float] = {}
+        self.suppressed: dict[str, int] = {}
+
+    def __call__(self, key: str, log: Callable[[str], Any], text: str) -> None:
+        """Log ``text`` under ``key`` unless the same key logged less than a period ago."""
+        now = time.monotonic()
+        if now - self._last.get(key, -math.inf) >= self.period_s:
+            extra = self.suppressed.pop(key, 0)
+            log(text + (f" (+{extra} similar suppressed)" if extra else ""))
+            self._last[key] = now
+        else:
+            self.suppressed[key] = self.suppressed.get(key, 0) + 1
+
+
+def make_executor(kind: str = "events") -> Any:
+    """Return an rclpy executor: ``"events"`` (EventsExecutor, lowest latency) or ``"single"``."""
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    if kind == "single":
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor()
+    raise ValueError(f"executor: unknown kind {kind!r} (use 'events' or 'single')")
+
+
+def spin_until_done(executor: Any, nodes: Sequence[Any], poll_s: float = 0.1) -> None:
+    """Spin ``executor`` until rclpy shuts down or any node sets ``node.done = True``.
+
+    ``EventsExecutor.spin()`` does not return when the context shuts down (rclpy
+    9.1.2), so we loop on ``spin_once`` with a timeout; a node ends the process
+    (e.g. the plant after its duration) by setting ``done``.
+    """
+    import rclpy
+
+    while rclpy.ok() and not any(getattr(n, "done", False) for n in nodes):
+        executor.spin_once(timeout_sec=poll_s)
+
+
+def run_nodes(
+    node_factories: Sequence[Callable[[], Any]], args: Sequence[str] | None = None, executor: str = "events"
+) -> int:
+    """Init rclpy, build the nodes, spin them on one executor until SIGINT/SIGTERM or a node is done.
+
+    Returns the process exit code: the largest ``node.exit_code`` (0 on a clean stop).
+    Used by every node's ``main`` (one factory) and by the launcher's ``--compose`` (several).
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=list(args) if args is not None else None)
+    # SIGTERM behaves like SIGINT: shut rclpy down and leave the spin loop.
+    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    nodes: list[Any] = []
+    ex = None
+    try:
+        for factory in node_factories:
+            nodes.append(factory())
+        ex = make_executor(executor)
+        for n in nodes:
+            ex.add_node(n)
+        spin_until_done(ex, nodes)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        for n in nodes:
+            close = getattr(n, "close", None)
+            if callable(close):
+                close()
+        if ex is not None:
+            ex.shutdown()
+        for n in nodes:
+            n.destroy_node()
+        rclpy.try_shutdown()
+    return max([int(getattr(n, "exit_code", 0) or 0) for n in nodes] or [0])
+
+
+def run_node(
+    node_factory: Callable[[], Any], args: Sequence[str] | None = None, executor: str = "events"
+) -> int:
+    """Run one node in its own process (see ``run_nodes``); return the exit code."""
+    return run_nodes([node_factory], args=args, executor=executor)
