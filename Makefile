@@ -1,0 +1,40 @@
+# flexarm — top-level commands. Every target that starts processes sources
+# ros2_ws/activate, which keeps DDS on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)
+# and sets the project's ROS_DOMAIN_ID.
+SHELL := /bin/bash
+.SHELLFLAGS := -eu -o pipefail -c
+ACT := source ros2_ws/activate
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+export ROS_DOMAIN_ID ?= 42
+OUT ?= out
+TEST_DIRS := flexarm_sim/test flexarm_estimator/test flexarm_controller/test ros2_ws/tools/test tests
+PYTEST_ARGS ?=
+
+.PHONY: setup demo test lint format bench clean distclean
+
+setup:            ## venv + pinned deps + CMake fix + colcon build (idempotent)
+	bash scripts/setup.sh
+
+demo: setup       ## the main job: paper collision scenario, recorded and plotted
+	$(ACT) && flexarm launch ros2_ws/config/scenarios/paper_collision.yaml --record $(OUT)/paper_collision --overwrite
+	$(ACT) && flexarm plot $(OUT)/paper_collision --out $(OUT)/paper_collision/plots
+	@echo "pictures: $(OUT)/paper_collision/plots/ (fig5_tracking.png, fig6_detection.png, fig7_suspend.png, summary.json)"
+
+test: setup       ## lint + the whole test suite
+	$(ACT) && ruff check . && ruff format --check .
+	$(ACT) && python -m pytest $(TEST_DIRS) $(PYTEST_ARGS)
+
+lint: setup
+	$(ACT) && ruff check . && ruff format --check .
+
+format: setup
+	$(ACT) && ruff format . && ruff check --fix .
+
+bench: setup      ## benchmarks: print figures (no pass/fail)
+	$(ACT) && python bench/run_all.py
+
+clean:
+	rm -rf $(OUT) ros2_ws/build ros2_ws/install ros2_ws/log
+
+distclean: clean
+	rm -rf .venv
