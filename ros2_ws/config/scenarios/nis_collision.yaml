@@ -1,0 +1,14 @@
+# Beyond the paper: the same collision as paper_collision, detected by the
+# normalized innovation squared against the chi-square(4) quantile of one false
+# alarm per hour at 1 kHz (threshold computed by the estimator when null).
+name: nis_collision
+duration: 3.0
+dt: 0.001
+modes: 2
+mode: lockstep
+seed: 0
+initial_state: {theta1: 0.60, theta2: -0.72}
+trajectory: {D: 0.5, move_time: 2.0}
+collision: {link: 1, position: 0.15, time: 1.0, impulse: 0.1}
+detector: {method: nis, threshold: null, false_alarm_probability: 2.777777777777778e-07}
+noise: {process: true, observation: true}

@@ -1,0 +1,482 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
+"""``flexarm launch``: start plant, ukf, smc and the recorder, run a scenario, summarise.
+
+There is no ``ros2 launch`` on PyPI, so this is the project's own launcher. It
+1. validates the scenario (nothing starts if it is invalid),
+2. writes one ROS parameter file for all nodes and starts each node as a process
+   (or, with ``--compose``, plant, ukf and smc in one process on one executor),
+3. waits until every publisher/subscriber pair of the contract is matched, then
+   calls ``plant/start`` (simulated time starts only then),
+4. shows progress (simulated time / duration), stops everything cleanly at the
+   end or on Ctrl-C (SIGINT, then SIGTERM, then SIGKILL, by pid),
+5. prints a summary (detection time and delay, tracking RMS, the bag's path).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from flexarm_launch.processes import ProcessGroup
+from flexarm_launch.scenario import Scenario, ScenarioError, load
+
+SCENARIO_DIR = Path(__file__).resolve().parents[2] / "config" / "scenarios"
+NODE_EXECUTABLES = {
+    "plant": ("flexarm_sim", "plant"),
+    "ukf": ("flexarm_estimator", "ukf"),
+    "smc": ("flexarm_controller", "smc"),
+}
+
+
+def resolve_scenario(arg: str | None) -> Path:
+    """A path, or a bare name of a file in ``ros2_ws/config/scenarios`` (``paper_collision``)."""
+    if arg is None:
+        return SCENARIO_DIR / "paper_collision.yaml"
+    p = Path(arg)
+    if p.is_file():
+        return p
+    for cand in (SCENARIO_DIR / arg, SCENARIO_DIR / f"{arg}.yaml"):
+        if cand.is_file():
+            return cand
+    return p  # load() reports it missing
+
+
+def node_parameters(sc: Scenario, *, autostart: bool, min_subscribers: int) -> dict[str, dict[str, Any]]:
+    """Map scenario keys onto the nodes' declared ROS parameters (one place for the whole graph)."""
+    d = sc.data
+    col = d["collision"]
+    det = d["detector"]
+    plant: dict[str, Any] = {
+        "mode": d["mode"],
+        "dt": float(d["dt"]),
+        "modes": int(d["modes"]),
+        "duration": float(d["duration"]),
+        "seed": int(d["seed"]),
+        "initial_theta1": float(d["initial_state"]["theta1"]),
+        "initial_theta2": float(d["initial_state"]["theta2"]),
+        "process_noise": bool(d["noise"]["process"]),
+        "observation_noise": bool(d["noise"]["observation"]),
+        "collision_link": int(col["link"]) if col else 0,
+        "collision_position": float(col["position"]) if col else 0.0,
+        "collision_time": float(col["time"]) if col else 0.0,
+        "collision_impulse": float(col["impulse"]) if col else 0.0,
+        "autostart": autostart,
+        "min_subscribers": int(min_subscribers),
+    }
+    ukf: dict[str, Any] = {
+        "modes": int(d["modes"]),
+        "dt": float(d["dt"]),
+        "detector": det["method"],
+        "nis_false_alarm_probability": float(det["false_alarm_probability"]),
+        "initial_theta1": float(d["initial_state"]["theta1"]),
+        "initial_theta2": float(d["initial_state"]["theta2"]),
+    }
+    if det["method"] == "paper":
+        ukf["paper_threshold"] = float(det["threshold"])
+    elif det["threshold"] is not None:
+        ukf["nis_threshold"] = float(det["threshold"])
+    smc: dict[str, Any] = {
+        "modes": int(d["modes"]),
+        "trajectory_D": float(d["trajectory"]["D"]),
+        "move_time": float(d["trajectory"]["move_time"]),
+        "initial_theta1": float(d["initial_state"]["theta1"]),
+        "initial_theta2": float(d["initial_state"]["theta2"]),
+    }
+    out = {"plant": plant, "ukf": ukf, "smc": smc}
+    for node, over in d["parameters"].items():
+        if node in out:
+            out[node].update(over)
+    return out
+
+
+def write_params_file(params: dict[str, dict[str, Any]], path: Path) -> Path:
+    """Write a ROS 2 parameter file (``/**/<node>: ros__parameters: ...``)."""
+    doc = {f"/**/{node}": {"ros__parameters": p} for node, p in params.items()}
+    path.write_text(yaml.safe_dump(doc, sort_keys=True))
+    return path
+
+
+def _exe(pkg: str, exe: str) -> str:
+    """Resolve an executable exactly as ``ros2 run`` does."""
+    from ament_index_python.packages import get_package_prefix
+
+    path = Path(get_package_prefix(pkg)) / "lib" / pkg / exe
+    if not os.access(path, os.X_OK):
+        raise FileNotFoundError(f"{pkg} {exe}: no executable at {path} (run 'make setup')")
+    return str(path)
+
+
+class Progress:
+    """A one-line progress bar on a terminal, a line per 10 % otherwise."""
+
+    def __init__(self, total_s: float, stream: Any = sys.stderr) -> None:
+        self.total = total_s
+        self.stream = stream
+        self.tty = stream.isatty()
+        self.t0 = time.monotonic()
+        self._last_draw = 0.0
+        self._last_decile = -1
+
+    def update(self, sim_s: float, final: bool = False) -> None:
+        """Show simulated time ``sim_s`` of ``total``."""
+        now = time.monotonic()
+        frac = min(1.0, max(0.0, sim_s / self.total)) if self.total > 0 else 1.0
+        wall = now - self.t0
+        rtf = sim_s / wall if wall > 0 else 0.0
+        bar = "#" * int(frac * 30)
+        line = f"[{bar:<30}] {sim_s:7.3f} / {self.total:.3f} s sim  {wall:6.1f} s wall  RTF {rtf:4.2f}"
+        if self.tty:
+            if final or now - self._last_draw > 0.2:
+                self.stream.write("\r" + line + ("\n" if final else ""))
+                self.stream.flush()
+                self._last_draw = now
+        else:
+            decile = int(frac * 10)
+            if decile > self._last_decile or final:
+                self.stream.write(line + "\n")
+                self.stream.flush()
+                self._last_decile = decile
+
+
+class GraphMonitor:
+    """The launcher's own rclpy node: waits for matching, calls plant/start, follows time."""
+
+    def __init__(self, namespace: str, progress_topic: str) -> None:
+        import rclpy
+        from rclpy.node import Node
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+        from flexarm_msgs.msg import CollisionEvent
+
+        rclpy.init(args=[])
+        self.rclpy = rclpy
+        self.ns = namespace.rstrip("/")
+        self.node = Node("flexarm_launcher", namespace=self.ns or "/")
+        self.sim_time = 0.0
+        self.last_data_wall = None
+        self.collisions: list[Any] = []
+        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+        if progress_topic == "/clock":
+            from rosgraph_msgs.msg import Clock
+
+            self.node.create_subscription(Clock, "/clock", lambda m: self._time(m.clock), qos)
+        else:
+            from flexarm_msgs.msg import Strain
+
+            self.node.create_subscription(Strain, progress_topic, lambda m: self._time(m.header.stamp), qos)
+        from flexarm_sim.ros_common import DATA_QOS
+
+        self.node.create_subscription(CollisionEvent, "collision", self.collisions.append, DATA_QOS)
+
+    def _time(self, stamp: Any) -> None:
+        self.sim_time = stamp.sec + stamp.nanosec * 1e-9
+        self.last_data_wall = time.monotonic()
+
+    def topic(self, name: str) -> str:
+        """Absolute topic name in the graph namespace."""
+        return name if name.startswith("/") else f"{self.ns}/{name}"
+
+    def spin(self, seconds: float) -> None:
+        """Process callbacks for ``seconds``."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end and self.rclpy.ok():
+            self.rclpy.spin_once(self.node, timeout_sec=max(0.0, min(0.05, end - time.monotonic())))
+
+    def unmatched(self, needs: dict[str, tuple[int, int]]) -> list[str]:
+        """Which topics lack publishers/subscribers: needs = {topic: (min_pubs, min_subs)}."""
+        missing = []
+        for topic, (npub, nsub) in needs.items():
+            full = self.topic(topic)
+            pubs = self.node.count_publishers(full)
+            subs = self.node.count_subscribers(full)
+            if pubs < npub or subs < nsub:
+                missing.append(f"{full} (publishers {pubs}/{npub}, subscribers {subs}/{nsub})")
+        return missing
+
+    def call_start(self, timeout_s: float) -> tuple[bool, str]:
+        """Call ``plant/start`` (std_srvs/Trigger)."""
+        from std_srvs.srv import Trigger
+
+        cli = self.node.create_client(Trigger, "plant/start")
+        if not cli.wait_for_service(timeout_sec=timeout_s):
+            return False, f"service {self.topic('plant/start')} did not appear in {timeout_s} s"
+        fut = cli.call_async(Trigger.Request())
+        end = time.monotonic() + timeout_s
+        while not fut.done() and time.monotonic() < end:
+            self.rclpy.spin_once(self.node, timeout_sec=0.05)
+        if not fut.done():
+            return False, "plant/start did not answer"
+        res = fut.result()
+        return bool(res.success), res.message
+
+    def close(self) -> None:
+        """Destroy the node and shut rclpy down."""
+        self.node.destroy_node()
+        self.rclpy.try_shutdown()
+
+
+def _needs(record: bool, sim: bool) -> dict[str, tuple[int, int]]:
+    """Publisher/subscriber counts that must be matched before time starts."""
+    r = 1 if record else 0
+    needs = {
+        "strain": (1 if sim else 0, 1 + r),
+        "potentiometer": (1 if sim else 0, 1 + r),
+        "state_estimate": (1, 1 + r),
+        "torque_command": (1, (1 if sim else 0) + r),
+        "collision": (1, 1 + r),
+        "reference": (1, r),
+        "controller_status": (1, r),
+    }
+    if sim:
+        needs["ground_truth"] = (1, r)
+        needs["/clock"] = (1, r)
+    return needs
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``flexarm launch``; return the exit code."""
+    path = resolve_scenario(args.scenario)
+    try:
+        sc = load(path, args.set or [])
+        if args.mode:
+            from flexarm_launch.scenario import validate
+
+            sc = validate({**sc.data, "mode": args.mode}, source=sc.source)
+    except ScenarioError as exc:
+        print(f"flexarm launch: invalid scenario: {exc}", file=sys.stderr)
+        return 2
+    record_dir = Path(args.record) if args.record else None
+    if record_dir is not None and record_dir.exists():
+        if not args.overwrite:
+            print(
+                f"flexarm launch: {record_dir} exists (use --overwrite or another --record DIR)",
+                file=sys.stderr,
+            )
+            return 2
+        shutil.rmtree(record_dir)
+    sim = not args.no_sim
+    work = Path(tempfile.mkdtemp(prefix="flexarm-launch-"))
+    log_dir = (record_dir.parent / f"{record_dir.name}.logs") if record_dir else work / "logs"
+    if log_dir.exists():
+        shutil.rmtree(log_dir)
+    min_subs = 1 + (1 if record_dir else 0)
+    params = node_parameters(sc, autostart=False, min_subscribers=min_subs)
+    params_file = write_params_file(params, work / "params.yaml")
+    shutil.copy(params_file, log_dir.parent / f"{log_dir.name}-params.yaml") if record_dir else None
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["PYTHONUNBUFFERED"] = "1"
+    ns = args.namespace
+    ros_args = ["--ros-args", "--params-file", str(params_file), "-r", f"__ns:={ns}"]
+    group = ProcessGroup(env, log_dir)
+    mon: GraphMonitor | None = None
+    print(
+        f"flexarm launch: {sc['name']} ({sc.source}), {sc['mode']}, {sc['duration']} s, "
+        f"{'separate processes' if not args.compose else 'composed'}{'' if sim else ', no simulator'}",
+        file=sys.stderr,
+    )
+    try:
+        try:
+            if record_dir is not None:
+                group.start(
+                    "recorder",
+                    [
+                        sys.executable,
+                        "-m",
+                        "flexarm_tools.recorder",
+                        "--out",
+                        str(record_dir),
+                        "--namespace",
+                        ns,
+                    ],
+                )
+            if args.compose:
+                nodes = ["plant", "ukf", "smc"] if sim else ["ukf", "smc"]
+                group.start(
+                    "composed", [sys.executable, "-m", "flexarm_launch.compose", ",".join(nodes), *ros_args]
+                )
+            else:
+                for name in ["ukf", "smc", "plant"] if sim else ["ukf", "smc"]:
+                    group.start(name, [_exe(*NODE_EXECUTABLES[name]), *ros_args])
+        except FileNotFoundError as exc:
+            print(f"flexarm launch: {exc}", file=sys.stderr)
+            return 2
+        mon = GraphMonitor(ns, "/clock" if sim else "strain")
+        # 1. wait until all pairs are matched
+        needs = _needs(record_dir is not None, sim)
+        end = time.monotonic() + args.match_timeout
+        missing = mon.unmatched(needs)
+        while missing and time.monotonic() < end:
+            dead = group.dead()
+            if dead:
+                return _died(dead[0])
+            mon.spin(0.1)
+            missing = mon.unmatched(needs)
+        if missing:
+            print(
+                f"flexarm launch: graph not matched after {args.match_timeout} s: " + "; ".join(missing),
+                file=sys.stderr,
+            )
+            return 4
+        mon.spin(0.3)  # let the last discovered pairs finish matching on the writers' side
+        # 2. start time
+        if sim:
+            ok, msg = mon.call_start(10.0)
+            if not ok:
+                print(f"flexarm launch: plant did not start: {msg}", file=sys.stderr)
+                return 4
+        else:
+            print(
+                f"flexarm launch: waiting for a driver to publish {mon.topic('strain')} "
+                f"and {mon.topic('potentiometer')} (Ctrl-C to stop)",
+                file=sys.stderr,
+            )
+        progress = Progress(float(sc["duration"]))
+        t_wall0 = time.monotonic()
+        last_k = int(round(sc["duration"] / sc["dt"]))
+        rc = 0
+        # 3. run until the plant exits (done) / the driver's data reach the end or stop
+        while True:
+            mon.spin(0.05)
+            progress.update(mon.sim_time)
+            dead = group.dead()
+            if sim:
+                plant = next(c for c in group.children if c.name in ("plant", "composed"))
+                if plant in dead:
+                    code = plant.poll()
+                    if code != 0:
+                        return _died(plant)
+                    break
+            if [c for c in dead if c.name not in ("plant",)]:
+                return _died([c for c in dead if c.name != "plant"][0])
+            if not sim:
+                if int(round(mon.sim_time / sc["dt"])) >= last_k:
+                    break
+                if (
+                    mon.last_data_wall is not None
+                    and time.monotonic() - mon.last_data_wall > args.idle_timeout
+                ):
+                    print(
+                        f"\nflexarm launch: no sensor data for {args.idle_timeout} s, stopping",
+                        file=sys.stderr,
+                    )
+                    break
+        wall = time.monotonic() - t_wall0
+        mon.spin(0.5)  # the last messages reach the recorder
+        progress.update(mon.sim_time, final=True)
+        codes = group.stop_all(order=["composed", "smc", "ukf", "plant", "recorder"])
+        bad = {k: v for k, v in codes.items() if v not in (0, None)}
+        if bad:
+            print(f"flexarm launch: non-zero exit codes at shutdown: {bad}", file=sys.stderr)
+            rc = 5
+        _summary(sc, record_dir, mon, wall, args)
+        return rc
+    except KeyboardInterrupt:
+        print("\nflexarm launch: interrupted, stopping nodes", file=sys.stderr)
+        group.stop_all(order=["composed", "plant", "smc", "ukf", "recorder"])
+        return 130
+    finally:
+        group.stop_all(order=["composed", "plant", "smc", "ukf", "recorder"])
+        if mon is not None:
+            mon.close()
+        shutil.rmtree(work, ignore_errors=True)
+
+
+def _died(child: Any) -> int:
+    print(
+        f"flexarm launch: node '{child.name}' (pid {child.pid}) exited with code {child.poll()}; "
+        f"last lines of {child.log_path}:\n{child.log_tail()}",
+        file=sys.stderr,
+    )
+    return 3
+
+
+def _summary(
+    sc: Scenario, record_dir: Path | None, mon: GraphMonitor, wall: float, args: argparse.Namespace
+) -> None:
+    lines = [
+        f"simulated {mon.sim_time:.3f} s in {wall:.2f} s wall (real-time factor {mon.sim_time / wall:.2f})"
+        if wall > 0
+        else ""
+    ]
+    summary: dict[str, Any] = {}
+    if record_dir is not None:
+        try:
+            from flexarm_tools.plot import summarize
+
+            summary = summarize(record_dir)
+            (record_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+        except Exception as exc:  # the run itself succeeded; say why the summary is missing
+            lines.append(f"(no summary: {type(exc).__name__}: {exc})")
+    if mon.collisions:
+        ev = mon.collisions[0]
+        t_det = ev.header.stamp.sec + ev.header.stamp.nanosec * 1e-9
+        lines.append(
+            f"collision detected at t = {t_det:.3f} s by '{ev.method}' "
+            f"(statistic {ev.statistic:.3g} > threshold {ev.threshold:.3g})"
+        )
+        col = sc["collision"]
+        if col is not None:
+            lines.append(
+                f"detection delay: {1e3 * (t_det - col['time']):.1f} ms after the impact at {col['time']} s"
+            )
+    elif sc["collision"] is not None:
+        lines.append("no collision detected")
+    else:
+        lines.append("no collision event (none scheduled)")
+    for key, label, scale, unit in (
+        ("tracking_rms", "tracking RMS", 1e3, "mm"),
+        ("tracking_max", "tracking max", 1e3, "mm"),
+        ("hold_error_max", "hold error max (from 0.5 s after detection)", 1e3, "mm"),
+    ):
+        v = summary.get(key)
+        if isinstance(v, (int, float)) and math.isfinite(v):
+            lines.append(f"{label}: {v * scale:.3f} {unit}")
+    if record_dir is not None:
+        lines.append(f"bag: {record_dir}")
+    print("\n".join(x for x in lines if x))
+
+
+def add_parser(sub: Any) -> None:
+    """Register ``flexarm launch`` on an argparse subparsers object."""
+    p = sub.add_parser("launch", help="run a scenario: plant, ukf, smc (and the recorder)")
+    p.add_argument(
+        "scenario",
+        nargs="?",
+        help="scenario YAML or name in ros2_ws/config/scenarios (default paper_collision)",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a scenario key (dotted), e.g. collision.time=1.6",
+    )
+    p.add_argument("--record", metavar="DIR", help="record every contract topic to a rosbag2 MCAP bag in DIR")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --record DIR")
+    p.add_argument("--mode", choices=("lockstep", "realtime"), help="override the scenario's timing mode")
+    p.add_argument(
+        "--compose", action="store_true", help="run plant, ukf and smc in one process on one executor"
+    )
+    p.add_argument(
+        "--no-sim",
+        action="store_true",
+        help="start everything but the plant (a driver or replay supplies the sensors)",
+    )
+    p.add_argument("--namespace", default="/flexarm", help="graph namespace (default /flexarm)")
+    p.add_argument("--match-timeout", type=float, default=30.0, help="s to wait for all topics to match")
+    p.add_argument(
+        "--idle-timeout", type=float, default=3.0, help="--no-sim: stop after this many s without sensor data"
+    )
+    p.set_defaults(func=run)

@@ -1,0 +1,236 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
+"""Scenario files of ``flexarm launch``: schema, ``--set`` overrides, validation.
+
+A scenario is a YAML mapping (see ``ros2_ws/config/scenarios/``). Everything is
+checked before any process starts; an error names the key at fault with its
+dotted path (``collision.link: must be 1 or 2, got 3``).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+
+class ScenarioError(ValueError):
+    """A scenario is invalid; the message starts with the dotted key at fault."""
+
+
+_NUMBER = (int, float)
+
+#: Default of every key. ``None`` for collision means "no collision".
+DEFAULTS: dict[str, Any] = {
+    "name": "scenario",
+    "duration": 3.0,
+    "dt": 0.001,
+    "modes": 2,
+    "mode": "lockstep",
+    "seed": 0,
+    "initial_state": {"theta1": 0.60, "theta2": -0.72},
+    "trajectory": {"D": 0.5, "move_time": 2.0},
+    "collision": None,
+    "detector": {"method": "paper", "threshold": 1.0e-7, "false_alarm_probability": 1.0 / 3.6e6},
+    "noise": {"process": True, "observation": True},
+    "parameters": {"plant": {}, "ukf": {}, "smc": {}, "recorder": {}},
+}
+COLLISION_KEYS = {"link": 1, "position": 0.15, "time": 1.0, "impulse": 0.1}
+MODES = ("lockstep", "realtime")
+METHODS = ("paper", "nis")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario; ``data`` is the full mapping with defaults filled in."""
+
+    data: dict[str, Any]
+    source: str
+
+    def __getitem__(self, key: str) -> Any:
+        return self.data[key]
+
+    @property
+    def samples(self) -> int:
+        """Number of sample intervals K = duration / dt (samples k = 0..K)."""
+        return int(round(self.data["duration"] / self.data["dt"]))
+
+
+def _merge(base: dict[str, Any], over: dict[str, Any], path: str = "") -> dict[str, Any]:
+    out = copy.deepcopy(base)
+    for key, value in over.items():
+        dotted = f"{path}{key}"
+        if key not in base:
+            raise ScenarioError(f"{dotted}: unknown key (allowed: {', '.join(sorted(base))})")
+        if key == "collision":
+            if value is None:
+                out[key] = None
+            elif isinstance(value, dict):
+                out[key] = _merge(COLLISION_KEYS, value, dotted + ".")
+            else:
+                raise ScenarioError(f"{dotted}: must be a mapping {{link, position, time, impulse}} or null")
+        elif key == "parameters":
+            if not isinstance(value, dict):
+                raise ScenarioError(f"{dotted}: must be a mapping of node name -> parameters")
+            for node, params in value.items():
+                if node not in base[key]:
+                    raise ScenarioError(f"{dotted}.{node}: unknown node (allowed: {', '.join(base[key])})")
+                if not isinstance(params, dict):
+                    raise ScenarioError(f"{dotted}.{node}: must be a mapping of parameter -> value")
+                out[key][node] = dict(params)
+        elif isinstance(base[key], dict):
+            if not isinstance(value, dict):
+                raise ScenarioError(f"{dotted}: must be a mapping")
+            out[key] = _merge(base[key], value, dotted + ".")
+        else:
+            out[key] = value
+    return out
+
+
+def apply_set(data: dict[str, Any], assignment: str) -> dict[str, Any]:
+    """Apply one ``--set a.b.c=value`` (value parsed as a YAML scalar) to a raw scenario mapping."""
+    if "=" not in assignment:
+        raise ScenarioError(f"--set {assignment!r}: expected key=value")
+    key, raw = assignment.split("=", 1)
+    key = key.strip()
+    if not key:
+        raise ScenarioError(f"--set {assignment!r}: empty key")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else None
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{key}: cannot parse value {raw!r}: {exc}") from None
+    out = copy.deepcopy(data)
+    parts = key.split(".")
+    node = out
+    for i, part in enumerate(parts[:-1]):
+        child = node.get(part)
+        if child is None:
+            if part == "collision":
+                child = dict(COLLISION_KEYS)
+            else:
+                child = {}
+            node[part] = child
+        if not isinstance(child, dict):
+            raise ScenarioError(f"{'.'.join(parts[: i + 1])}: is not a mapping, cannot set {key}")
+        node = child
+    node[parts[-1]] = value
+    return out
+
+
+def _num(
+    data: dict[str, Any], path: str, value: Any, *, positive: bool = False, minimum: float | None = None
+) -> float:
+    if isinstance(value, bool) or not isinstance(value, _NUMBER) or not math.isfinite(float(value)):
+        raise ScenarioError(f"{path}: must be a finite number, got {value!r}")
+    x = float(value)
+    if positive and x <= 0.0:
+        raise ScenarioError(f"{path}: must be > 0, got {value!r}")
+    if minimum is not None and x < minimum:
+        raise ScenarioError(f"{path}: must be >= {minimum}, got {value!r}")
+    return x
+
+
+def _int(path: str, value: Any, lo: int, hi: int | None = None) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ScenarioError(f"{path}: must be an integer, got {value!r}")
+    if value < lo or (hi is not None and value > hi):
+        rng = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
+        raise ScenarioError(f"{path}: must be {rng}, got {value!r}")
+    return value
+
+
+def _bool(path: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ScenarioError(f"{path}: must be true or false, got {value!r}")
+    return value
+
+
+def link_extents() -> tuple[float, float]:
+    """Return the lengths L_i = l_i + h_i (m) of the two links from the arm parameter file."""
+    from flexarm_sim.core.params import load_params
+
+    p = load_params()
+    return (p.link_length1 + p.tip_offset1, p.link_length2 + p.tip_offset2)
+
+
+def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
+    """Fill defaults and check every key; raise ScenarioError naming the key at fault."""
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{source}: a scenario must be a YAML mapping")
+    d = _merge(DEFAULTS, data)
+    if not isinstance(d["name"], str) or not d["name"]:
+        raise ScenarioError(f"name: must be a non-empty string, got {d['name']!r}")
+    duration = _num(d, "duration", d["duration"], positive=True)
+    dt = _num(d, "dt", d["dt"], positive=True)
+    if dt > 0.1:
+        raise ScenarioError(f"dt: {dt} s is not a plausible sample period (expected ~1e-3 s)")
+    if duration < dt:
+        raise ScenarioError(f"duration: must be at least one sample period dt = {dt} s, got {duration}")
+    ratio = duration / dt
+    if abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio):
+        raise ScenarioError(f"duration: must be a whole number of samples dt = {dt} s, got {duration}")
+    _int("modes", d["modes"], 1, 12)
+    if d["mode"] not in MODES:
+        raise ScenarioError(f"mode: must be one of {', '.join(MODES)}, got {d['mode']!r}")
+    _int("seed", d["seed"], 0)
+    for k in ("theta1", "theta2"):
+        _num(d, f"initial_state.{k}", d["initial_state"][k])
+    D = _num(d, "trajectory.D", d["trajectory"]["D"], positive=True)
+    _num(d, "trajectory.move_time", d["trajectory"]["move_time"], positive=True)
+    L1, L2 = link_extents()
+    if D > L1 + L2:
+        raise ScenarioError(f"trajectory.D: {D} m is beyond the arm's reach L1 + L2 = {L1 + L2:.3f} m")
+    c = d["collision"]
+    if c is not None:
+        link = _int("collision.link", c["link"], 1, 2)
+        pos = _num(d, "collision.position", c["position"], positive=True)
+        reach = (L1, L2)[link - 1]
+        if pos > reach:
+            raise ScenarioError(
+                f"collision.position: {pos} m is beyond link {link} (length l + h = {reach:.3f} m)"
+            )
+        t_c = _num(d, "collision.time", c["time"], minimum=0.0)
+        if t_c > duration:
+            raise ScenarioError(
+                f"collision.time: {t_c} s is after the end of the run (duration {duration} s)"
+            )
+        _num(d, "collision.impulse", c["impulse"])
+    det = d["detector"]
+    if det["method"] not in METHODS:
+        raise ScenarioError(f"detector.method: must be one of {', '.join(METHODS)}, got {det['method']!r}")
+    if det["threshold"] is not None:
+        _num(d, "detector.threshold", det["threshold"], positive=True)
+    elif det["method"] == "paper":
+        raise ScenarioError("detector.threshold: the paper detector needs epsilon (e.g. 1.0e-7)")
+    p_fa = _num(d, "detector.false_alarm_probability", det["false_alarm_probability"], positive=True)
+    if p_fa >= 1.0:
+        raise ScenarioError(f"detector.false_alarm_probability: must be < 1, got {p_fa}")
+    for k in ("process", "observation"):
+        _bool(f"noise.{k}", d["noise"][k])
+    for node, params in d["parameters"].items():
+        for name, value in params.items():
+            if not isinstance(name, str) or not name:
+                raise ScenarioError(f"parameters.{node}: parameter names must be strings, got {name!r}")
+            if isinstance(value, dict):
+                raise ScenarioError(f"parameters.{node}.{name}: nested mappings are not ROS parameters")
+    return Scenario(data=d, source=source)
+
+
+def load(path: str | Path, sets: list[str] | tuple[str, ...] = ()) -> Scenario:
+    """Read a scenario YAML file, apply ``--set`` overrides in order, validate."""
+    p = Path(path)
+    if not p.is_file():
+        raise ScenarioError(f"{path}: no such scenario file")
+    try:
+        raw = yaml.safe_load(p.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{path}: not valid YAML: {exc}") from None
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"{path}: a scenario must be a YAML mapping")
+    for s in sets:
+        raw = apply_set(raw, s)
+    return validate(raw, source=str(p))
