@@ -1,0 +1,77 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
+"""Graph benchmark (issue #6): real-time factor of `paper_collision` and realtime-mode timeliness.
+
+Prints, for the 3 s paper_collision scenario recorded to a bag:
+- lockstep as separate processes and with --compose: wall time of the run and the
+  real-time factor (simulated s / wall s, measured between plant start and plant end
+  by the launcher);
+- realtime mode: the share of samples whose torque command arrived before the
+  next sample (1 - (late + missing) / samples, from the plant's counters in the
+  last ground_truth message).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+FLEXARM = ROOT / "ros2_ws" / "bin" / "flexarm"
+SCEN = ROOT / "ros2_ws" / "config" / "scenarios" / "paper_collision.yaml"
+
+
+def run(extra: list[str], bag: Path) -> tuple[float, str]:
+    """Run one launch; return its real-time factor and output."""
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID="45")
+    res = subprocess.run(
+        [sys.executable, str(FLEXARM), "launch", str(SCEN), "--record", str(bag), *extra],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    if res.returncode != 0:
+        raise SystemExit(f"launch {extra} failed ({res.returncode}):\n{res.stdout}\n{res.stderr}")
+    m = re.search(r"real-time factor ([0-9.]+)", res.stdout)
+    return (float(m.group(1)) if m else float("nan")), res.stdout
+
+
+def last_counters(bag: Path) -> tuple[int, int, int]:
+    """(samples, late, missing) from the last ground_truth message."""
+    from rosbags.highlevel import AnyReader
+
+    last = None
+    n = 0
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic.endswith("/ground_truth")]
+        for conn, _, raw in reader.messages(connections=conns):
+            last = reader.deserialize(raw, conn.msgtype)
+            n += 1
+    return n, int(last.late_commands), int(last.missing_commands)
+
+
+def main() -> int:
+    """Print the figures."""
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        for label, extra in (("lockstep, separate processes", []), ("lockstep, --compose", ["--compose"])):
+            rtf, _ = run(extra, tmp / label.replace(" ", "_").replace(",", ""))
+            print(f"{label:32s} real-time factor {rtf:.2f}  (target >= 1 for separate processes)")
+        bag = tmp / "realtime"
+        rtf, _ = run(["--mode", "realtime"], bag)
+        n, late, missing = last_counters(bag)
+        on_time = 1.0 - (late + missing) / max(1, n - 1)
+        print(
+            f"{'realtime, separate processes':32s} samples {n}, late {late}, missing {missing}, "
+            f"on time {100 * on_time:.2f} %  (target >= 99 %)"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,224 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
+"""Graph-level tests of issue #6: ``flexarm launch`` as a user runs it, bags read with ``rosbags``.
+
+Each test runs real processes on loopback in its own ROS_DOMAIN_ID; the launcher
+stops its nodes by pid, and the fixtures kill anything left (also on failure).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+ROOT = Path(__file__).resolve().parents[1]
+FLEXARM = ROOT / "ros2_ws" / "bin" / "flexarm"
+SCEN = ROOT / "ros2_ws" / "config" / "scenarios"
+CONTRACT_PER_SAMPLE = [
+    "/flexarm/strain",
+    "/flexarm/potentiometer",
+    "/flexarm/ground_truth",
+    "/flexarm/state_estimate",
+    "/flexarm/torque_command",
+    "/flexarm/reference",
+    "/flexarm/controller_status",
+    "/clock",
+]
+_domain = iter(range(20, 40))
+
+
+def _env(domain: int) -> dict[str, str]:
+    env = dict(os.environ)
+    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED="1")
+    return env
+
+
+def _kill_group(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            try:
+                os.killpg(proc.pid, sig)
+            except ProcessLookupError:
+                return
+            try:
+                proc.wait(timeout=8)
+                return
+            except subprocess.TimeoutExpired:
+                continue
+
+
+def launch(args: list[str], domain: int, timeout: float = 240.0) -> subprocess.CompletedProcess:
+    """Run ``flexarm launch ARGS`` to completion in its own session (killed on timeout)."""
+    proc = subprocess.Popen(
+        [sys.executable, str(FLEXARM), "launch", *args],
+        env=_env(domain),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        _kill_group(proc)
+        out, err = proc.communicate()
+        raise AssertionError(f"flexarm launch timed out\n{out}\n{err}") from None
+    finally:
+        _kill_group(proc)
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+
+def read_bag(path: Path) -> dict[str, list[tuple[int, object]]]:
+    """All messages per topic, decoded by the independent rosbags library (AnyReader)."""
+    from rosbags.highlevel import AnyReader
+
+    out: dict[str, list[tuple[int, object]]] = {}
+    with AnyReader([path]) as reader:
+        for conn, t, raw in reader.messages():
+            out.setdefault(conn.topic, []).append((t, reader.deserialize(raw, conn.msgtype)))
+    return out
+
+
+def stamp_s(msg: object) -> float:
+    st = msg.header.stamp
+    return st.sec + st.nanosec * 1e-9
+
+
+@pytest.fixture(scope="module")
+def collision_run(tmp_path_factory):
+    bag = tmp_path_factory.mktemp("collision") / "bag"
+    res = launch([str(SCEN / "paper_collision.yaml"), "--record", str(bag)], next(_domain))
+    assert res.returncode == 0, res.stdout + res.stderr
+    return bag, res, read_bag(bag)
+
+
+def test_collision_bag_is_complete_and_readable(collision_run):
+    bag, res, msgs = collision_run
+    from rosbags.rosbag2 import Reader
+
+    with Reader(bag) as reader:  # the rosbag2 directory reader with its metadata.yaml
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert reader.message_count == sum(counts.values())
+    samples = 3001  # k = 0..3000 for 3 s at 1 ms
+    for topic in CONTRACT_PER_SAMPLE:
+        assert len(msgs.get(topic, [])) == samples, (topic, len(msgs.get(topic, [])))
+        assert counts[topic] == samples
+    ks = [round(stamp_s(m) * 1000) for _, m in msgs["/flexarm/state_estimate"]]
+    assert ks == list(range(samples))
+    assert "bag:" in res.stdout and "collision detected" in res.stdout
+
+
+def test_collision_detected_at_impact_and_tip_held(collision_run):
+    _, _, msgs = collision_run
+    events = msgs.get("/flexarm/collision", [])
+    assert events, "no collision event recorded"
+    t_first = stamp_s(events[0][1])
+    assert 1.000 <= t_first <= 1.005, t_first
+    assert all(stamp_s(m) >= 1.0 for _, m in events)
+    status = [m for _, m in msgs["/flexarm/controller_status"]]
+    held = [m for m in status if stamp_s(m) >= t_first + 0.5]
+    assert held and all(m.mode == "SUSPENDED" for m in held)
+    hold = np.array([held[0].hold_position.x, held[0].hold_position.y])
+    tips = np.array(
+        [[m.tip.x, m.tip.y] for _, m in msgs["/flexarm/ground_truth"] if stamp_s(m) >= t_first + 0.5]
+    )
+    err = np.linalg.norm(tips - hold, axis=1)
+    assert err.max() <= 5e-3, err.max()
+
+
+def test_tracking_without_collision(tmp_path):
+    bag = tmp_path / "bag"
+    res = launch([str(SCEN / "paper_tracking.yaml"), "--record", str(bag)], next(_domain))
+    assert res.returncode == 0, res.stdout + res.stderr
+    msgs = read_bag(bag)
+    assert not msgs.get("/flexarm/collision")
+    ref = {round(stamp_s(m) * 1000): (m.point.x, m.point.y) for _, m in msgs["/flexarm/reference"]}
+    truth = {round(stamp_s(m) * 1000): (m.tip.x, m.tip.y) for _, m in msgs["/flexarm/ground_truth"]}
+    ks = sorted(set(ref) & set(truth))
+    assert len(ks) == 3001
+    err = np.linalg.norm(np.array([truth[k] for k in ks]) - np.array([ref[k] for k in ks]), axis=1)
+    rms = float(np.sqrt(np.mean(err**2)))
+    assert rms <= 3e-3, rms
+
+
+def test_replay_drives_the_estimator_like_the_simulator(collision_run, tmp_path):
+    """Hardware swap: sensor data from `flexarm replay` instead of the plant; same detection sample."""
+    live_bag, _, live = collision_run
+    live_k = round(stamp_s(live["/flexarm/collision"][0][1]) * 1000)
+    domain = next(_domain)
+    bag2 = tmp_path / "replayed"
+    launcher = subprocess.Popen(
+        [
+            sys.executable,
+            str(FLEXARM),
+            "launch",
+            str(SCEN / "paper_collision.yaml"),
+            "--no-sim",
+            "--record",
+            str(bag2),
+            "--idle-timeout",
+            "3",
+        ],
+        env=_env(domain),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        time.sleep(3.0)  # nodes up; replay waits for its subscribers itself
+        rep = subprocess.run(
+            [
+                sys.executable,
+                str(FLEXARM),
+                "replay",
+                str(live_bag),
+                "--topics",
+                "strain",
+                "potentiometer",
+                "--clock",
+            ],
+            env=_env(domain),
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert rep.returncode == 0, rep.stdout + rep.stderr
+        out, err = launcher.communicate(timeout=60)
+        assert launcher.returncode == 0, out + err
+    finally:
+        _kill_group(launcher)
+    replayed = read_bag(bag2)
+    events = replayed.get("/flexarm/collision", [])
+    assert events, "the estimator saw no collision in the replayed data"
+    assert round(stamp_s(events[0][1]) * 1000) == live_k
+    assert len(replayed["/flexarm/state_estimate"]) == 3001
+
+
+def test_invalid_scenario_exits_nonzero_and_starts_nothing(tmp_path):
+    bag = tmp_path / "never"
+    t0 = time.monotonic()
+    res = launch([str(SCEN / "paper_collision.yaml"), "--set", "collision.link=3", "--record", str(bag)], 99)
+    assert res.returncode != 0
+    assert "collision.link" in res.stderr
+    assert not bag.exists() and not (tmp_path / "never.logs").exists()
+    assert time.monotonic() - t0 < 20
+
+
+def test_compose_runs_the_same_graph(tmp_path):
+    bag = tmp_path / "bag"
+    res = launch([str(SCEN / "paper_collision.yaml"), "--compose", "--record", str(bag)], next(_domain))
+    assert res.returncode == 0, res.stdout + res.stderr
+    msgs = read_bag(bag)
+    assert len(msgs["/flexarm/state_estimate"]) == 3001
+    t_first = stamp_s(msgs["/flexarm/collision"][0][1])
+    assert 1.000 <= t_first <= 1.005

@@ -1,0 +1,82 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
+"""Scenario validation of ``flexarm launch`` (pure: no process is started)."""
+
+import pytest
+from flexarm_launch.launch import SCENARIO_DIR, node_parameters, resolve_scenario
+from flexarm_launch.scenario import ScenarioError, apply_set, load, validate
+
+
+def test_shipped_scenarios_are_valid():
+    names = sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml"))
+    assert {"paper_collision", "paper_tracking"} <= set(names)
+    for name in names:
+        sc = load(resolve_scenario(name))
+        assert sc.samples == round(sc["duration"] / sc["dt"])
+
+
+def test_paper_collision_is_section_6_2():
+    sc = load(resolve_scenario("paper_collision"))
+    assert sc["collision"] == {"link": 1, "position": 0.15, "time": 1.0, "impulse": 0.1}
+    assert sc["detector"]["method"] == "paper" and sc["detector"]["threshold"] == 1e-7
+    assert load(resolve_scenario("paper_tracking"))["collision"] is None
+
+
+def test_set_overrides_any_key():
+    sc = load(
+        resolve_scenario("paper_collision"), ["collision.time=1.6", "trajectory.D=0.45", "mode=realtime"]
+    )
+    assert sc["collision"]["time"] == 1.6 and sc["trajectory"]["D"] == 0.45 and sc["mode"] == "realtime"
+    sc = load(resolve_scenario("paper_tracking"), ["collision.link=2"])  # creates the mapping with defaults
+    assert sc["collision"]["link"] == 2 and sc["collision"]["position"] == 0.15
+    sc = load(resolve_scenario("paper_collision"), ["collision=null"])
+    assert sc["collision"] is None
+
+
+@pytest.mark.parametrize(
+    ("sets", "key"),
+    [
+        (["collision.link=3"], "collision.link"),
+        (["collision.position=0.9"], "collision.position"),
+        (["collision.position=-0.1"], "collision.position"),
+        (["collision.time=-1"], "collision.time"),
+        (["collision.time=7"], "collision.time"),
+        (["collision.impulse=abc"], "collision.impulse"),
+        (["duration=0"], "duration"),
+        (["dt=fast"], "dt"),
+        (["modes=0"], "modes"),
+        (["mode=sometimes"], "mode"),
+        (["detector.method=magic"], "detector.method"),
+        (["detector.threshold=-1"], "detector.threshold"),
+        (["trajectory.D=2.0"], "trajectory.D"),
+        (["noise.process=3"], "noise.process"),
+        (["colision.link=1"], "colision"),
+        (["trajectory.speed=1"], "trajectory.speed"),
+        (["parameters.planet.x=1"], "parameters.planet"),
+    ],
+)
+def test_invalid_values_name_the_key(sets, key):
+    with pytest.raises(ScenarioError) as err:
+        load(resolve_scenario("paper_collision"), sets)
+    assert str(err.value).startswith(key), str(err.value)
+
+
+def test_bad_files_are_reported(tmp_path):
+    with pytest.raises(ScenarioError, match="no such scenario"):
+        load(tmp_path / "missing.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("duration: [1, 2\n")
+    with pytest.raises(ScenarioError, match="not valid YAML"):
+        load(bad)
+    with pytest.raises(ScenarioError, match="expected key=value"):
+        apply_set({}, "collision.time")
+
+
+def test_node_parameters_carry_the_scenario():
+    sc = validate({"collision": {"link": 2, "position": 0.2, "time": 0.5, "impulse": 0.05}, "modes": 3})
+    p = node_parameters(sc, autostart=False, min_subscribers=2)
+    assert p["plant"]["collision_link"] == 2 and p["plant"]["collision_time"] == 0.5
+    assert p["plant"]["autostart"] is False and p["plant"]["min_subscribers"] == 2
+    assert p["plant"]["modes"] == p["ukf"]["modes"] == p["smc"]["modes"] == 3
+    none = node_parameters(validate({}), autostart=True, min_subscribers=1)
+    assert none["plant"]["collision_link"] == 0
