@@ -1,0 +1,39 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
+#
+# Default parameters of the `ukf` node (UKF of Sawada et al. section 3, detectors of
+# section 4). The node reads its defaults from this file and declares every key;
+# override them with a parameter file or -p key:=value. SI units. The namespace
+# (default /flexarm) is set by ROS remapping: --ros-args -r __ns:=/other.
+/**/ukf:
+  ros__parameters:
+    # --- model (flexarm_sim) ---
+    modes: 2                      # N, assumed modes per link (eq. 8); state size 4N + 4 (eq. 11)
+    dt: 1.0e-3                    # Delta t, s: sample period of the RK4 discretisation (eq. 15)
+    arm_params_file: ""           # physical parameters; "" = flexarm_sim's config/arm_params.yaml
+
+    # --- UKF (eqs. 18-33) ---
+    kappa: 0                      # integer kappa of eq. (19); 0: W0 = 0, all weights >= 0 (3 - n = -9 gives W0 = -3)
+    update_points: redraw         # eqs. (27)-(30) on sigma points redrawn from (v(k+1|k), P(k+1|k)) as filterpy does,
+                                  # or "propagated" (X_i(k+1|k), the paper read literally: GWG^T left out of P_yy)
+    process_noise_intensity: 1.0e-5   # W, state-unit^2/s: Q_d = W dt I_{4N+4} added in eq. (26) (G = I, design.md)
+    observation_noise: 1.0e-8     # V = v I_4 of eq. (29), output-unit^2 per sample (E = I)
+    initial_theta1: 0.60          # rad: initial estimate, arm at rest (section 6.1)
+    initial_theta2: -0.72         # rad
+    initial_state: []             # full v0 in the order of eq. (11) (4N + 4 values); [] = at rest at the thetas above
+    initial_covariance:           # P0 = diag(...) per state group of eq. (11)
+      modal_velocity: 1.0e-6      # (m/s)^2
+      modal_displacement: 1.0e-8  # m^2
+      joint_rate: 1.0e-6          # (rad/s)^2
+      joint_angle: 1.0e-6         # rad^2
+
+    # --- collision detection (section 4) ---
+    detector: paper               # which detector raises collision events: paper (r > epsilon, eq. 36) or nis
+    paper_threshold: 1.0e-7       # epsilon of eq. (36), output-unit^2 (section 6.2)
+    nis_false_alarm_probability: 2.777777777777778e-07   # per sample; 1/3.6e6 = one per hour at 1 kHz -> 36.09
+    nis_threshold: 0.0            # > 0 overrides the chi-square(4) quantile of the probability above
+    rearm_time: 0.2               # s: a latched detector re-arms after its statistic stayed below threshold this long
+
+    # --- robustness ---
+    max_gap: 100                  # most missing sample intervals predicted across; a longer gap re-initialises
+    log_throttle_period: 1.0      # s: at most one log line per kind of bad input per period

@@ -1,0 +1,276 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
+"""Parameters of the ``ukf`` node: defaults from ``config/ukf.yaml``, validation naming the key.
+
+Free of ROS so that the checks are tested without a graph. ``build_estimator``
+turns validated settings into the model, the filter and the detectors.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from .detectors import METHODS, CollisionMonitor, nis_threshold
+from .estimator import CollisionEstimator
+from .ukf import UPDATE_POINTS, FlexArmUKF
+
+#: The package's default parameter file (source tree; installed as share/flexarm_estimator/config).
+DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "config" / "ukf.yaml"
+
+#: Blocks of the initial covariance P0 (diagonal, per state group of eq. 11).
+P0_KEYS = ("modal_velocity", "modal_displacement", "joint_rate", "joint_angle")
+
+
+class ParameterError(ValueError):
+    """A bad ``ukf`` parameter; ``key`` names it."""
+
+    def __init__(self, key: str, message: str) -> None:
+        super().__init__(f"parameter '{key}': {message}")
+        self.key = key
+
+
+def _flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        name = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flatten(v, name + "."))
+        else:
+            out[name] = v
+    return out
+
+
+def config_path() -> Path:
+    """Path of ``ukf.yaml``: the installed share directory if there is one, else the source tree."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        p = Path(get_package_share_directory("flexarm_estimator")) / "config" / "ukf.yaml"
+        if p.is_file():
+            return p
+    except Exception:  # noqa: BLE001 - no ament index: use the source tree
+        pass
+    return DEFAULT_CONFIG
+
+
+def load_defaults(path: Path | str | None = None) -> dict[str, Any]:
+    """Flat (dotted) defaults of the ``ukf`` node from its parameter file (``/**/ukf: ros__parameters``)."""
+    p = Path(path) if path is not None else config_path()
+    doc = yaml.safe_load(p.read_text())
+    try:
+        params = doc["/**/ukf"]["ros__parameters"]
+    except (KeyError, TypeError) as exc:
+        raise ParameterError("ros__parameters", f"{p} has no '/**/ukf: ros__parameters' block") from exc
+    return _flatten(params)
+
+
+def _number(key: str, v: Any) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise ParameterError(key, f"expected a number, got {v!r}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise ParameterError(key, f"must be finite, got {v}")
+    return v
+
+
+def _positive(key: str, v: Any) -> float:
+    v = _number(key, v)
+    if v <= 0.0:
+        raise ParameterError(key, f"must be positive, got {v}")
+    return v
+
+
+def _integer(key: str, v: Any, minimum: int | None = None) -> int:
+    if isinstance(v, bool) or not isinstance(v, int | float) or int(v) != v:
+        raise ParameterError(key, f"expected an integer, got {v!r}")
+    v = int(v)
+    if minimum is not None and v < minimum:
+        raise ParameterError(key, f"must be at least {minimum}, got {v}")
+    return v
+
+
+def _choice(key: str, v: Any, choices: tuple[str, ...]) -> str:
+    if v not in choices:
+        raise ParameterError(key, f"expected one of {', '.join(choices)}, got {v!r}")
+    return str(v)
+
+
+@dataclass(frozen=True)
+class UkfSettings:
+    """Validated parameters of the ``ukf`` node (SI units)."""
+
+    modes: int
+    dt: float
+    arm_params_file: str
+    kappa: int
+    update_points: str
+    process_noise_intensity: float
+    observation_noise: float
+    initial_theta1: float
+    initial_theta2: float
+    initial_state: tuple[float, ...]
+    initial_covariance: dict[str, float]
+    detector: str
+    paper_threshold: float
+    nis_false_alarm_probability: float
+    nis_threshold: float
+    rearm_time: float
+    max_gap: int
+    log_throttle_period: float
+
+    @property
+    def n_state(self) -> int:
+        """4N + 4 (eq. 11)."""
+        return 4 * self.modes + 4
+
+
+def parse_settings(values: dict[str, Any]) -> UkfSettings:
+    """Validate a flat parameter dict (defaults merged with overrides); ParameterError names the key."""
+    known = {f"initial_covariance.{k}" for k in P0_KEYS} | {
+        f for f in UkfSettings.__dataclass_fields__ if f != "initial_covariance"
+    }
+    for key in values:
+        if key not in known:
+            raise ParameterError(key, "unknown parameter")
+    for key in known:
+        if key not in values:
+            raise ParameterError(key, "missing (no default in ukf.yaml)")
+    v = values
+    modes = _integer("modes", v["modes"], 1)
+    n = 4 * modes + 4
+    kappa = _integer("kappa", v["kappa"])
+    if n + kappa <= 0:
+        raise ParameterError("kappa", f"4N + 4 + kappa must be positive, got {n} + {kappa}")
+    W = _number("process_noise_intensity", v["process_noise_intensity"])
+    if W < 0.0:
+        raise ParameterError("process_noise_intensity", f"must be >= 0, got {W}")
+    init = v["initial_state"]
+    if not isinstance(init, list | tuple):
+        raise ParameterError("initial_state", f"expected a list of {n} numbers or [], got {init!r}")
+    init = tuple(_number("initial_state", x) for x in init)
+    if init and len(init) != n:
+        raise ParameterError(
+            "initial_state", f"expected {n} values (4N + 4 with N = {modes}) or [], got {len(init)}"
+        )
+    afile = v["arm_params_file"]
+    if not isinstance(afile, str):
+        raise ParameterError("arm_params_file", f"expected a path or '', got {afile!r}")
+    if afile and not Path(afile).is_file():
+        raise ParameterError("arm_params_file", f"no such file: {afile}")
+    p_fa = _number("nis_false_alarm_probability", v["nis_false_alarm_probability"])
+    if not 0.0 < p_fa < 1.0:
+        raise ParameterError("nis_false_alarm_probability", f"must be in (0, 1), got {p_fa}")
+    nis_thr = _number("nis_threshold", v["nis_threshold"])
+    if nis_thr < 0.0:
+        raise ParameterError(
+            "nis_threshold", f"must be > 0 (or 0: from the false-alarm probability), got {nis_thr}"
+        )
+    return UkfSettings(
+        modes=modes,
+        dt=_positive("dt", v["dt"]),
+        arm_params_file=afile,
+        kappa=kappa,
+        update_points=_choice("update_points", v["update_points"], UPDATE_POINTS),
+        process_noise_intensity=W,
+        observation_noise=_positive("observation_noise", v["observation_noise"]),
+        initial_theta1=_number("initial_theta1", v["initial_theta1"]),
+        initial_theta2=_number("initial_theta2", v["initial_theta2"]),
+        initial_state=init,
+        initial_covariance={
+            k: _positive(f"initial_covariance.{k}", v[f"initial_covariance.{k}"]) for k in P0_KEYS
+        },
+        detector=_choice("detector", v["detector"], METHODS),
+        paper_threshold=_positive("paper_threshold", v["paper_threshold"]),
+        nis_false_alarm_probability=p_fa,
+        nis_threshold=nis_thr,
+        rearm_time=_positive("rearm_time", v["rearm_time"]),
+        max_gap=_integer("max_gap", v["max_gap"], 1),
+        log_throttle_period=_positive("log_throttle_period", v["log_throttle_period"]),
+    )
+
+
+def initial_covariance(s: UkfSettings) -> np.ndarray:
+    """P0: diagonal with one variance per state group, in the order of eq. (11)."""
+    N = s.modes
+    c = s.initial_covariance
+    diag = np.concatenate(
+        [
+            np.full(2 * N, c["modal_velocity"]),
+            np.full(2 * N, c["modal_displacement"]),
+            np.full(2, c["joint_rate"]),
+            np.full(2, c["joint_angle"]),
+        ]
+    )
+    return np.diag(diag)
+
+
+def initial_state(s: UkfSettings) -> np.ndarray:
+    """v̂0: ``initial_state`` if given, else at rest at (θ1, θ2) = (initial_theta1, initial_theta2)."""
+    if s.initial_state:
+        return np.array(s.initial_state, dtype=float)
+    v = np.zeros(s.n_state)
+    v[-2:] = (s.initial_theta1, s.initial_theta2)
+    return v
+
+
+def build_model(s: UkfSettings) -> Any:
+    """The collision-free model of flexarm_sim (eq. 14) with the node's N and Δt."""
+    from flexarm_sim.core.model import FlexArmModel
+    from flexarm_sim.core.params import ParameterError as ArmParameterError
+    from flexarm_sim.core.params import load_params
+
+    try:
+        kwargs: dict[str, Any] = {"overrides": {"dt": s.dt, "n_modes": s.modes}}
+        if s.arm_params_file:
+            kwargs["path"] = s.arm_params_file
+        params = load_params(**kwargs)
+    except ArmParameterError as exc:
+        key = {"dt": "dt", "n_modes": "modes"}.get(exc.key, "arm_params_file")
+        raise ParameterError(key, str(exc)) from exc
+    return FlexArmModel(params, n_modes=s.modes)
+
+
+def build_estimator(s: UkfSettings, model: Any = None) -> CollisionEstimator:
+    """Model, UKF (eqs. 18-33) and detectors for the settings; Q_d = W Δt I (G = I), V = v I_4."""
+    model = build_model(s) if model is None else model
+    n = int(model.n_state)
+    Q = s.process_noise_intensity * float(model.dt) * np.eye(n)
+    V = s.observation_noise * np.eye(4)
+    ukf = FlexArmUKF(
+        model,
+        kappa=s.kappa,
+        v0=initial_state(s),
+        P0=initial_covariance(s),
+        Q=Q,
+        V=V,
+        update_points=s.update_points,
+    )
+    monitor = CollisionMonitor(
+        method=s.detector,
+        paper_threshold=s.paper_threshold,
+        nis_false_alarm_probability=s.nis_false_alarm_probability,
+        rearm_time=s.rearm_time,
+        dt=float(model.dt),
+    )
+    if s.nis_threshold > 0.0:
+        monitor.nis.threshold = s.nis_threshold
+    return CollisionEstimator(ukf, monitor, max_gap=s.max_gap)
+
+
+__all__ = [
+    "ParameterError",
+    "UkfSettings",
+    "build_estimator",
+    "build_model",
+    "initial_covariance",
+    "initial_state",
+    "load_defaults",
+    "nis_threshold",
+    "parse_settings",
+]

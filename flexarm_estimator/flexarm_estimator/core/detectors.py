@@ -1,0 +1,177 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
+"""Collision detectors on the UKF innovation (section 4, eqs. 34-36, and the NIS test).
+
+Two statistics are computed for every sample:
+
+* ``paper``: r(k) = μᵀμ with μ(k) = y(k) − C v̂(k|k) (eqs. 34, 36), against a fixed
+  ε (the paper's 1e-7, units of y²).
+* ``nis``: the normalised innovation squared ν(k)ᵀ P_yy⁻¹ ν(k), ν = y(k) − ŷ(k|k−1)
+  (eqs. 28-29). Without a collision it is χ² with m = 4 degrees of freedom, so
+  its threshold follows from a false-alarm probability per sample:
+  χ²_m.isf(p); the default p = 1/3.6e6 (one false alarm per hour at 1 kHz)
+  gives 36.09.
+
+A parameter selects which one raises collision events. Events latch: one event
+per collision; the detector re-arms after its statistic has stayed at or below
+the threshold for ``rearm_time`` seconds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from scipy.stats import chi2
+
+#: Detector names (the ``detector`` parameter of the node).
+METHODS = ("paper", "nis")
+
+#: The paper's ε of section 6.2 (units of y², i.e. rad² for the potentiometers).
+DEFAULT_PAPER_THRESHOLD = 1e-7
+
+#: One false alarm per hour at 1 kHz.
+DEFAULT_FALSE_ALARM_PROBABILITY = 1.0 / 3.6e6
+
+#: Quiet time before a latched detector re-arms (s).
+DEFAULT_REARM_TIME = 0.2
+
+
+class DetectorError(ValueError):
+    """A bad detector parameter (names the parameter)."""
+
+
+def nis_threshold(false_alarm_probability: float, dof: int = 4) -> float:
+    """χ²_dof quantile with upper-tail probability ``false_alarm_probability`` per sample."""
+    p = float(false_alarm_probability)
+    if not (0.0 < p < 1.0):
+        raise DetectorError(f"nis_false_alarm_probability: must be in (0, 1), got {false_alarm_probability}")
+    if int(dof) != dof or dof < 1:
+        raise DetectorError(f"dof: must be a positive integer, got {dof}")
+    return float(chi2.isf(p, int(dof)))
+
+
+@dataclass(frozen=True)
+class Decision:
+    """One detector's verdict for one sample.
+
+    ``above``: the statistic exceeds the threshold now; ``event``: a new (latched)
+    collision event starts at this sample.
+    """
+
+    statistic: float
+    threshold: float
+    above: bool
+    event: bool
+
+
+class LatchedThreshold:
+    """Threshold test that latches on the first exceedance and re-arms after a quiet time.
+
+    ``rearm_samples``: number of consecutive samples with statistic ≤ threshold
+    after which a latched detector accepts a new event.
+    """
+
+    def __init__(self, threshold: float, rearm_samples: int) -> None:
+        if not (math.isfinite(threshold) and threshold > 0.0):
+            raise DetectorError(f"threshold: must be positive and finite, got {threshold}")
+        if int(rearm_samples) != rearm_samples or rearm_samples < 1:
+            raise DetectorError(f"rearm_samples: must be a positive integer, got {rearm_samples}")
+        self.threshold = float(threshold)
+        self.rearm_samples = int(rearm_samples)
+        self.reset()
+
+    def reset(self) -> None:
+        """Arm the detector and forget the event count."""
+        self.armed = True
+        self.quiet = 0
+        self.events = 0
+
+    def __call__(self, statistic: float) -> Decision:
+        """Decide for one sample; a non-finite statistic counts as above the threshold."""
+        s = float(statistic)
+        above = not (s <= self.threshold)  # NaN counts as above
+        event = False
+        if self.armed:
+            if above:
+                event = True
+                self.events += 1
+                self.armed = False
+                self.quiet = 0
+        elif above:
+            self.quiet = 0
+        else:
+            self.quiet += 1
+            if self.quiet >= self.rearm_samples:
+                self.armed = True
+        return Decision(statistic=s, threshold=self.threshold, above=above, event=event)
+
+
+@dataclass(frozen=True)
+class MonitorOutput:
+    """Both detectors' decisions for one sample and which one is selected."""
+
+    method: str
+    paper: Decision
+    nis: Decision
+
+    @property
+    def selected(self) -> Decision:
+        """Decision of the detector chosen by ``method``."""
+        return self.paper if self.method == "paper" else self.nis
+
+    @property
+    def event(self) -> bool:
+        """A new collision event of the selected detector at this sample."""
+        return self.selected.event
+
+
+class CollisionMonitor:
+    """Runs the ``paper`` and ``nis`` detectors side by side; ``method`` chooses which raises events.
+
+    Parameters
+    ----------
+    method : ``"paper"`` or ``"nis"``.
+    paper_threshold : ε of section 6.2 (units of y²).
+    nis_false_alarm_probability : target false-alarm probability per sample of the NIS test.
+    rearm_time : quiet time (s) before a latched detector re-arms.
+    dt : sample period (s).
+    dof : number of observations m (4).
+
+    """
+
+    def __init__(
+        self,
+        method: str = "nis",
+        paper_threshold: float = DEFAULT_PAPER_THRESHOLD,
+        nis_false_alarm_probability: float = DEFAULT_FALSE_ALARM_PROBABILITY,
+        rearm_time: float = DEFAULT_REARM_TIME,
+        dt: float = 1e-3,
+        dof: int = 4,
+    ) -> None:
+        if method not in METHODS:
+            raise DetectorError(f"detector: expected one of {METHODS}, got {method!r}")
+        if not (math.isfinite(paper_threshold) and paper_threshold > 0.0):
+            raise DetectorError(f"paper_threshold: must be positive and finite, got {paper_threshold}")
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise DetectorError(f"dt: must be positive, got {dt}")
+        if not (math.isfinite(rearm_time) and rearm_time > 0.0):
+            raise DetectorError(f"rearm_time: must be positive and finite, got {rearm_time}")
+        self.method = method
+        rearm_samples = max(1, int(round(rearm_time / dt)))
+        self.paper = LatchedThreshold(float(paper_threshold), rearm_samples)
+        self.nis = LatchedThreshold(nis_threshold(nis_false_alarm_probability, dof), rearm_samples)
+
+    @property
+    def threshold(self) -> float:
+        """Threshold of the selected detector."""
+        return self.paper.threshold if self.method == "paper" else self.nis.threshold
+
+    def reset(self) -> None:
+        """Re-arm both detectors."""
+        self.paper.reset()
+        self.nis.reset()
+
+    def __call__(self, r: float, nis: float) -> MonitorOutput:
+        """Run both detectors on r(k) (eq. 36) and NIS(k)."""
+        return MonitorOutput(method=self.method, paper=self.paper(r), nis=self.nis(nis))

@@ -1,0 +1,121 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
+"""One sample of the estimator: UKF predict/update (eqs. 18-33) and both detectors (34-36, NIS).
+
+Free of ROS: the ``ukf`` node feeds it ``ReadySample`` objects from the
+``SampleAssembler`` and publishes what it returns.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .assembler import ReadySample
+from .detectors import CollisionMonitor, MonitorOutput
+from .ukf import FlexArmUKF, UpdateResult
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Everything the node publishes for one sample.
+
+    Attributes
+    ----------
+    t_ns : stamp t_k (ns) of y(k).
+    result : the UKF update (v̂(k|k), P(k|k), ν, μ, r, NIS).
+    monitor : both detectors' decisions.
+    tip : estimated tip position (X, Y) of eqs. (57)-(58), m.
+    step_time_us : wall time of predict + update + detectors, µs.
+    restarted : the filter was re-initialised at this sample (first sample, reset, long gap, numerics).
+
+    """
+
+    t_ns: int
+    result: UpdateResult
+    monitor: MonitorOutput
+    tip: np.ndarray
+    step_time_us: float
+    restarted: bool
+
+
+class CollisionEstimator:
+    """UKF plus collision monitor, with the runtime statistics of ``StateEstimate``.
+
+    Parameters
+    ----------
+    ukf : the filter.
+    monitor : the detectors.
+    max_gap : longest run of sample intervals (without a measurement) the filter predicts
+        across; a longer gap re-initialises the filter from v̂0, P0.
+    deadline_s : a step slower than this counts as a deadline miss (default: the model's Δt).
+
+    """
+
+    def __init__(
+        self,
+        ukf: FlexArmUKF,
+        monitor: CollisionMonitor,
+        max_gap: int = 100,
+        deadline_s: float | None = None,
+    ) -> None:
+        self.ukf = ukf
+        self.monitor = monitor
+        self.max_gap = int(max_gap)
+        self.deadline_us = 1e6 * float(ukf.model.dt if deadline_s is None else deadline_s)
+        self.samples_processed = 0
+        self.numerical_resets = 0
+        self.gap_resets = 0
+        self.deadline_misses = 0
+        self.step_time_max_us = 0.0
+
+    @property
+    def covariance_repairs(self) -> int:
+        """Eigenvalue-clipping repairs of P since start."""
+        return self.ukf.covariance_repairs
+
+    def reset(self) -> None:
+        """Re-initialise v̂, P (to v̂0, P0) and re-arm the detectors; the next sample is update-only."""
+        self.ukf.reset()
+        self.monitor.reset()
+
+    def _filter(self, sample: ReadySample) -> tuple[UpdateResult, bool]:
+        ukf = self.ukf
+        restarted = sample.first or not ukf.initialized
+        if not restarted and len(sample.torques) > self.max_gap:
+            self.gap_resets += 1
+            restarted = True
+        if restarted:
+            ukf.reset()
+            return ukf.update(sample.y), True
+        for f in sample.torques:  # eq. (24) with the torque applied in each interval
+            ukf.predict(f)
+        return ukf.update(sample.y), False
+
+    def process(self, sample: ReadySample) -> Estimate | None:
+        """Filter one sample and run the detectors; None if the filter could not produce a finite estimate."""
+        t0 = time.perf_counter_ns()
+        try:
+            result, restarted = self._filter(sample)
+        except FloatingPointError:
+            # the filter kept its last finite estimate; start again from v̂0, P0 on this sample
+            self.numerical_resets += 1
+            try:
+                self.ukf.reset()
+                result, restarted = self.ukf.update(sample.y), True
+            except FloatingPointError:
+                self.ukf.reset()
+                return None
+        mon = self.monitor(result.r, result.nis)
+        dt_us = 1e-3 * (time.perf_counter_ns() - t0)
+        self.samples_processed += 1
+        if dt_us > self.step_time_max_us:
+            self.step_time_max_us = dt_us
+        if dt_us > self.deadline_us:
+            self.deadline_misses += 1
+        tip = np.asarray(self.ukf.model.tip_position(result.x), dtype=float).reshape(-1)
+        return Estimate(
+            t_ns=sample.t_ns, result=result, monitor=mon, tip=tip, step_time_us=dt_us, restarted=restarted
+        )

@@ -1,0 +1,199 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
+"""ROS 2 node ``ukf``: UKF state estimate and collision events (adapter only; algorithms in ``core``).
+
+Subscribes ``strain``, ``potentiometer`` and ``torque_command``; publishes
+``state_estimate`` (every sample) and ``collision`` (once per detected
+collision); serves ``ukf/reset`` (std_srvs/Trigger). Follows the lockstep
+protocol of docs/design.md: sample k is filtered when both halves with stamp
+t_k are in and the torque applied over [t_{k−1}, t_k) is known
+(``potentiometer.effort``, else the ``torque_command`` stamped t_{k−1}).
+
+Run: ``ros2 run flexarm_estimator ukf [--ros-args -r __ns:=/flexarm -p detector:=nis]``.
+"""
+
+from __future__ import annotations
+
+import array
+import math
+import sys
+from typing import Any
+
+import numpy as np
+from flexarm_sim.ros_common import (
+    BASE_FRAME,
+    DATA_QOS,
+    DEFAULT_NAMESPACE,
+    JOINT_NAMES,
+    SERVICES,
+    TOPICS,
+    Throttle,
+    dt_to_ns,
+    finite_vector,
+    ns_to_stamp,
+    run_node,
+    stamp_to_ns,
+)
+from geometry_msgs.msg import Point
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from flexarm_msgs.msg import CollisionEvent, StateEstimate, Strain, TorqueCommand
+
+from .core.assembler import SampleAssembler
+from .core.config import ParameterError, build_estimator, load_defaults, parse_settings
+from .core.estimator import Estimate
+
+_DYNAMIC = ParameterDescriptor(dynamic_typing=True)
+
+
+class UkfNode(Node):
+    """The ``ukf`` node of the topic contract (docs/design.md)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("ukf", namespace=DEFAULT_NAMESPACE, **kwargs)
+        self.exit_code = 0
+        defaults = load_defaults()
+        values = {}
+        for key, default in defaults.items():
+            values[key] = self.declare_parameter(key, default, _DYNAMIC).value
+        self.settings = parse_settings(values)  # ParameterError names the key
+        s = self.settings
+        self.estimator = build_estimator(s)
+        self.model = self.estimator.ukf.model
+        self.dt_ns = dt_to_ns(self.model.dt)
+        self.assembler = SampleAssembler(self.dt_ns)
+        self.rejected: dict[str, int] = {}
+        self.throttle = Throttle(s.log_throttle_period)
+        self.collisions = 0
+
+        self.pub_est = self.create_publisher(StateEstimate, TOPICS["state_estimate"], DATA_QOS)
+        self.pub_col = self.create_publisher(CollisionEvent, TOPICS["collision"], DATA_QOS)
+        self.create_subscription(Strain, TOPICS["strain"], self._on_strain, DATA_QOS)
+        self.create_subscription(JointState, TOPICS["potentiometer"], self._on_potentiometer, DATA_QOS)
+        self.create_subscription(TorqueCommand, TOPICS["torque_command"], self._on_torque, DATA_QOS)
+        self.create_service(Trigger, SERVICES["ukf_reset"], self._on_reset)
+        thr = self.estimator.monitor.threshold
+        self.get_logger().info(
+            f"ukf: N={s.modes}, n={self.model.n_state}, dt={self.model.dt} s, kappa={s.kappa}, "
+            f"detector={s.detector} (threshold {thr:.6g}), namespace {self.get_namespace()}"
+        )
+
+    # ------------------------------------------------------------ bad input
+    def _reject(self, reason: str, text: str) -> None:
+        self.rejected[reason] = self.rejected.get(reason, 0) + 1
+        self.throttle(reason, self.get_logger().warning, f"rejected {reason}: {text}")
+
+    @property
+    def samples_rejected(self) -> int:
+        """Rejected messages, plus samples dropped by the assembler (stale, duplicate, incomplete)."""
+        c = self.assembler.counters
+        return sum(self.rejected.values()) + c.stale + c.duplicate + c.incomplete + c.stale_commands
+
+    # ------------------------------------------------------------ callbacks
+    def _on_strain(self, msg: Strain) -> None:
+        y = finite_vector(msg.strain, 2)
+        if y is None:
+            self._reject("strain", f"non-finite or wrong size {list(msg.strain)}")
+            return
+        self._run(self.assembler.add_strain(stamp_to_ns(msg.header.stamp), y))
+
+    def _on_potentiometer(self, msg: JointState) -> None:
+        names = list(msg.name)
+        if sorted(names) != sorted(JOINT_NAMES) or len(names) != 2:
+            self._reject("potentiometer", f"joint names {names}, expected {list(JOINT_NAMES)}")
+            return
+        order = [names.index(j) for j in JOINT_NAMES]
+        theta = finite_vector(msg.position, 2)
+        if theta is None:
+            self._reject("potentiometer", f"position non-finite or wrong size {list(msg.position)}")
+            return
+        effort = None
+        if len(msg.effort) > 0:
+            effort = finite_vector(msg.effort, 2)
+            if effort is None:
+                self._reject("potentiometer", f"effort non-finite or wrong size {list(msg.effort)}")
+                return
+            effort = effort[order]
+        self._run(self.assembler.add_potentiometer(stamp_to_ns(msg.header.stamp), theta[order], effort))
+
+    def _on_torque(self, msg: TorqueCommand) -> None:
+        f = finite_vector(msg.torque, 2)
+        if f is None:
+            self._reject("torque_command", f"non-finite or wrong size {list(msg.torque)}")
+            return
+        self._run(self.assembler.add_torque_command(stamp_to_ns(msg.header.stamp), f))
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.estimator.reset()
+        self.assembler.restart()
+        response.success = True
+        response.message = "ukf re-initialised to v0, P0; detectors re-armed"
+        self.get_logger().info(response.message)
+        return response
+
+    # ------------------------------------------------------------- publish
+    def _run(self, samples: list) -> None:
+        for sample in samples:
+            est = self.estimator.process(sample)
+            if est is None:
+                self._reject("filter", f"no finite estimate at t = {sample.t_ns * 1e-9:.6f} s")
+                continue
+            self._publish(est)
+
+    def _publish(self, est: Estimate) -> None:
+        r = est.result
+        mon = est.monitor
+        sel = mon.selected
+        e = self.estimator
+        stamp = ns_to_stamp(est.t_ns)
+        msg = StateEstimate()
+        msg.header.stamp = stamp
+        msg.header.frame_id = BASE_FRAME
+        msg.state = array.array("d", r.x)
+        msg.covariance_diagonal = array.array("d", np.diagonal(r.P))
+        msg.tip = Point(x=float(est.tip[0]), y=float(est.tip[1]), z=0.0)
+        msg.residual_r = r.r
+        msg.nis = r.nis
+        msg.detector = mon.method
+        msg.threshold = sel.threshold
+        msg.detector_fired = sel.above
+        msg.samples_processed = e.samples_processed
+        msg.samples_rejected = self.samples_rejected
+        msg.covariance_repairs = e.covariance_repairs
+        msg.step_time_us = est.step_time_us
+        msg.step_time_max_us = e.step_time_max_us
+        msg.deadline_misses = e.deadline_misses
+        self.pub_est.publish(msg)
+        if mon.event:
+            self.collisions += 1
+            ev = CollisionEvent()
+            ev.header.stamp = stamp
+            ev.header.frame_id = BASE_FRAME
+            ev.method = mon.method
+            ev.statistic = sel.statistic
+            ev.threshold = sel.threshold
+            ev.link = CollisionEvent.LINK_UNKNOWN
+            ev.position = math.nan
+            ev.impulse = math.nan
+            ev.estimated_time = stamp
+            self.pub_col.publish(ev)
+            self.get_logger().info(
+                f"collision detected at t = {est.t_ns * 1e-9:.3f} s by '{mon.method}' "
+                f"(statistic {sel.statistic:.4g} > {sel.threshold:.4g}; r = {r.r:.4g}, NIS = {r.nis:.4g})"
+            )
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run flexarm_estimator ukf``; exit 0 on SIGINT/SIGTERM, 2 on a bad parameter."""
+    try:
+        return run_node(UkfNode, args=args)
+    except ParameterError as exc:
+        print(f"ukf: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,95 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
+"""Lockstep sample assembly: pairing by stamp, applied torque, stale/duplicate/incomplete samples."""
+
+from __future__ import annotations
+
+import numpy as np
+from flexarm_estimator.core.assembler import SampleAssembler
+
+DT = 1_000_000  # 1 ms in ns
+
+
+def _sample(a, k, effort=None):
+    out = a.add_strain(k * DT, np.array([k, -k], float))
+    out += a.add_potentiometer(k * DT, np.array([0.6, -0.72]), effort)
+    return out
+
+
+def test_first_sample_is_update_only_and_pairs_by_stamp():
+    a = SampleAssembler(DT)
+    assert a.add_strain(0, np.array([1.0, 2.0])) == []
+    out = a.add_potentiometer(0, np.array([0.6, -0.72]), np.zeros(2))
+    assert len(out) == 1
+    s = out[0]
+    assert s.first and s.torques == () and s.t_ns == 0
+    np.testing.assert_array_equal(s.y, [1.0, 2.0, 0.6, -0.72])
+
+
+def test_effort_is_the_applied_torque():
+    a = SampleAssembler(DT)
+    _sample(a, 0, np.zeros(2))
+    # a command for the interval exists, but the plant's report wins
+    a.add_torque_command(0, np.array([9.0, 9.0]))
+    (s,) = _sample(a, 1, np.array([0.1, 0.2]))
+    assert s.sources == ("effort",)
+    np.testing.assert_array_equal(s.torques[0], [0.1, 0.2])
+
+
+def test_without_effort_waits_for_the_command_stamped_previous_sample():
+    a = SampleAssembler(DT)
+    _sample(a, 0)
+    assert _sample(a, 1) == []  # torque over [t0, t1) unknown yet
+    a.add_torque_command(5 * DT, np.array([7.0, 7.0]))  # unrelated stamp: still waiting
+    assert a.counters.torque_fallbacks == 0
+    (s,) = a.add_torque_command(0, np.array([0.3, -0.1]))
+    assert s.t_ns == DT and s.sources == ("command",)
+    np.testing.assert_array_equal(s.torques[0], [0.3, -0.1])
+
+
+def test_hold_when_a_newer_sample_completes_without_command():
+    a = SampleAssembler(DT)
+    _sample(a, 0)
+    a.add_torque_command(0, np.array([0.5, 0.5]))
+    _sample(a, 1)
+    assert _sample(a, 2) == []
+    out = _sample(a, 3)  # sample 3 complete: command stamped t1 is not coming
+    assert [s.t_ns for s in out] == [2 * DT]
+    assert out[0].sources == ("hold",)
+    np.testing.assert_array_equal(out[0].torques[0], [0.5, 0.5])
+    assert a.counters.torque_fallbacks == 1
+
+
+def test_stale_repeated_and_duplicate_halves_are_rejected():
+    a = SampleAssembler(DT)
+    _sample(a, 0, np.zeros(2))
+    _sample(a, 1, np.zeros(2))
+    assert _sample(a, 1, np.zeros(2)) == []  # repeated stamp
+    assert _sample(a, 0, np.zeros(2)) == []  # goes backwards
+    assert a.counters.stale == 4
+    a.add_strain(2 * DT, np.zeros(2))
+    a.add_strain(2 * DT, np.ones(2))  # second copy of the same half
+    assert a.counters.duplicate == 1
+    (s,) = a.add_potentiometer(2 * DT, np.zeros(2), np.zeros(2))
+    np.testing.assert_array_equal(s.y[:2], [0.0, 0.0])  # the first copy was kept
+
+
+def test_incomplete_sample_is_dropped_and_the_gap_predicted_across():
+    a = SampleAssembler(DT)
+    _sample(a, 0, np.zeros(2))
+    a.add_torque_command(0, np.array([1.0, 1.0]))
+    a.add_torque_command(DT, np.array([2.0, 2.0]))
+    a.add_strain(DT, np.zeros(2))  # sample 1 loses its potentiometer half
+    (s,) = _sample(a, 2, np.array([3.0, 3.0]))
+    assert s.t_ns == 2 * DT
+    assert a.counters.incomplete == 1 and a.counters.gap_intervals == 1
+    assert s.sources == ("command", "effort")
+    np.testing.assert_array_equal(np.array(s.torques), [[1.0, 1.0], [3.0, 3.0]])
+
+
+def test_restart_makes_the_next_sample_update_only():
+    a = SampleAssembler(DT)
+    _sample(a, 0, np.zeros(2))
+    a.restart()
+    (s,) = _sample(a, 1, np.zeros(2))
+    assert s.first and s.torques == ()
