@@ -1,0 +1,44 @@
+# Parameters of the sliding-mode controller node `smc` (flexarm_controller),
+# section 5 of Sawada, Kondo, Watanabe; defaults = the paper's section 6.1.
+# ROS 2 parameter-file format: usable with --ros-args --params-file.
+/**:
+  ros__parameters:
+    # Weights of the cost functional (48): Q = diag{Theta1, Theta3, Theta2, Theta4, q9, q11, q10, q12}
+    # Theta1 = q1 I + q3 Psi1 (du1), Theta2 = q2 I + q4 Psi1 (u1),
+    # Theta3 = q5 I + q7 Psi2 (du2), Theta4 = q6 I + q8 Psi2 (u2); q9/q11 joint-rate errors, q10/q12 angle errors
+    q1: 50.0
+    q2: 1000.0
+    q3: 500.0
+    q4: 10.0
+    q5: 500.0
+    q6: 1000.0
+    q7: 500.0
+    q8: 10.0
+    q9: 10.0
+    q10: 5000.0
+    q11: 10.0
+    q12: 5000.0
+    F: 1.0                 # nonlinear gain of eq. (53), N m; sign must match S B_e (eq. 51)
+    delta: 0.5             # boundary-layer constant delta > 0 of eq. (53), units of sigma
+    torque_limit: [5.0, 5.0]   # |tau1|, |tau2| limits, N m (commands are clipped and counted)
+    modes: 2               # N, modes per link of the model the design uses (must match the estimator)
+    arm_params_file: ""    # arm parameter YAML for flexarm_sim.load_params ("" = flexarm_sim's default)
+    # Linearisation point of A_e, B_e (eq. 44): "zero" (paper's literal A(0): arm stretched),
+    # "start" (reference configuration at the trajectory's start), "angles" (linearization_angles, rad)
+    linearization: "start"
+    linearization_angles: [0.0, 0.0]
+    elbow: 1               # IK branch of eqs. (37)-(38): +1 as printed (theta(0.5, 0) = (0.594, -0.719) rad), -1 mirrored
+    initial_theta1: 0.60   # rad, expected initial arm angles (section 6.1): only checked against the
+    initial_theta2: -0.72  # trajectory's start (a warning if the rigid tip is more than 5 mm from it)
+    trajectory_kind: "line"    # "line" (eq. 56), "point" (fixed reference), "waypoints"
+    trajectory_D: 0.5      # m, line X + Y = D from (D, 0) to (0, D) (eq. 56)
+    move_time: 2.0         # s, duration of the line (quintic minimum-jerk time law)
+    start_time: 0.0        # s, sample time at which the motion starts (reference held before)
+    trajectory_point: [0.5, 0.0]   # m, reference of kind "point"
+    trajectory_waypoints: [0.5, 0.0, 0.3, 0.3, 0.0, 0.5]   # m, flat X0, Y0, X1, Y1, ... of kind "waypoints"
+    segment_times: [1.0, 1.0]      # s, one per waypoint segment
+    suspend_on_collision: true     # suspend on a collision event (section 5.3)
+    resume_from: "reference"       # "reference": re-plan from the held point (continuous); "tip": from the estimated tip
+    min_replan_time: 0.5   # s, shortest duration of a re-planned segment after resume
+    watchdog_timeout: 0.02 # s of wall time without a valid estimate before the safe state (zero torque)
+    collision_sync_timeout: 0.01   # s of wall time an estimate whose detector just fired waits for its collision event

@@ -1,0 +1,194 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
+"""Tip controller of section 5: reference (56), IK (37-40), error state (41), SMC law (53), suspend (54-55).
+
+``TipController.step(t, v_hat)`` is the whole per-sample computation; the ROS
+node only moves messages. Time is the sample time t_k of the estimate (s).
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .config import ConfigError, ControllerConfig
+from .design import SMCDesign, design_for_model
+from .kinematics import JointReference, TwoLinkKinematics
+from .smc import SlidingModeLaw
+from .supervisor import Mode, SuspendSupervisor
+from .trajectory import FixedPoint, TipReference, Trajectory, WaypointTrajectory, straight_line
+
+#: parameter that defines the path of each trajectory kind (named in errors)
+TRAJECTORY_KEYS = {"line": "trajectory_D", "point": "trajectory_point", "waypoints": "trajectory_waypoints"}
+
+
+def build_trajectory(cfg: ControllerConfig) -> Trajectory:
+    """Reference trajectory of the configuration (kind line / point / waypoints)."""
+    if cfg.trajectory_kind == "line":
+        return straight_line(cfg.D, cfg.move_time, cfg.start_time)
+    if cfg.trajectory_kind == "point":
+        return FixedPoint(cfg.point, cfg.min_replan_time)
+    return WaypointTrajectory(cfg.waypoints, cfg.segment_times, cfg.start_time, cfg.min_replan_time)
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """Result of one controller sample."""
+
+    f: np.ndarray  # torque command [tau1, tau2], N m (saturated)
+    f_raw: np.ndarray  # eq. (53) before saturation, N m
+    saturated: bool
+    sigma: np.ndarray  # eq. (52)
+    sigma_norm: float
+    reference: np.ndarray  # reference tip (X, Y), m
+    v_eq: np.ndarray  # equilibrium state of section 5.1
+    v_e: np.ndarray  # error state, eq. (41)
+    mode: Mode
+
+
+class TipController:
+    """Sliding-mode tip controller with suspend control, for one ``FlexArmModel``.
+
+    ``model`` provides ``L1``, ``L2``, ``n_state``, ``dt``, ``linearize``,
+    ``modes[i].psi``, ``state`` and ``tip_position`` (flexarm_sim core API).
+    """
+
+    def __init__(self, model: Any, cfg: ControllerConfig, trajectory: Trajectory | None = None) -> None:
+        self.model = model
+        self.cfg = cfg
+        self.n = int(model.n_state)
+        self.N = (self.n - 4) // 4
+        self.dt = float(model.dt)
+        self.kin = TwoLinkKinematics(model.L1, model.L2, cfg.elbow)
+        try:
+            traj = trajectory if trajectory is not None else build_trajectory(cfg)
+            self.supervisor = SuspendSupervisor(traj, self.kin, cfg.resume_from, cfg.min_replan_time)
+        except ValueError as exc:
+            raise ConfigError(TRAJECTORY_KEYS[cfg.trajectory_kind], str(exc)) from exc
+        start = traj.points[0]
+        try:
+            self.design: SMCDesign = design_for_model(
+                model,
+                cfg.q,
+                cfg.linearization,
+                start_angles=self.kin.inverse(start),
+                angles=cfg.linearization_angles,
+            )
+        except ValueError as exc:
+            raise ConfigError("linearization", str(exc)) from exc
+        try:
+            self.law = SlidingModeLaw(self.design, cfg.F, cfg.delta, cfg.torque_limit)
+        except ValueError as exc:
+            raise ConfigError(str(exc).split(":")[0], str(exc)) from exc
+        self._v_eq = np.zeros(self.n)
+        self._tips: OrderedDict[int, np.ndarray] = OrderedDict()  # estimated tip by sample index
+        self._tip_history = 4096
+        self._pending_collision: int | None = None
+        self.last_k: int | None = None
+        self.last_tip: np.ndarray | None = None
+        self.commands = 0
+        self.saturated_commands = 0
+        self.collisions_ignored = 0
+        self.last_message = ""
+
+    # -- reference -----------------------------------------------------------------
+    @property
+    def mode(self) -> Mode:
+        """TRACKING or SUSPENDED."""
+        return self.supervisor.mode
+
+    @property
+    def hold_position(self) -> np.ndarray | None:
+        """Last suspend point (X_c, Y_c) in m (eq. 54), None if never suspended."""
+        return self.supervisor.hold_position
+
+    def reference(self, t: float) -> tuple[TipReference, JointReference, np.ndarray]:
+        """Tip reference, joint reference and v_eq (section 5.1) at time t (s)."""
+        ref = self.supervisor.reference(t)
+        jr = self.kin.joint_reference(ref)
+        v_eq = np.zeros(self.n)  # [0_{1x4N}, dtheta~1, dtheta~2, theta~1, theta~2]
+        v_eq[4 * self.N : 4 * self.N + 2] = jr.dtheta
+        v_eq[4 * self.N + 2 :] = jr.theta
+        return ref, jr, v_eq
+
+    # -- per sample ----------------------------------------------------------------
+    def sample_index(self, t: float) -> int:
+        """Integer sample index k = round(t / dt)."""
+        return int(round(t / self.dt))
+
+    def step(self, t: float, v_hat: np.ndarray) -> ControlOutput:
+        """Torque f(k) of eq. (53) for the estimate v_hat(k|k) at sample time t_k (s)."""
+        v_hat = np.asarray(v_hat, dtype=float).reshape(self.n)
+        k = self.sample_index(t)
+        tip = np.asarray(self.model.tip_position(v_hat), dtype=float).reshape(2)
+        self._tips[k] = tip
+        while len(self._tips) > self._tip_history:
+            self._tips.popitem(last=False)
+        self.last_k = k
+        self.last_tip = tip
+        if self._pending_collision is not None and k >= self._pending_collision:
+            self._pending_collision = None
+            self.last_message = self._suspend_on_collision(t, tip)
+        ref, _jr, v_eq = self.reference(t)
+        v_e = v_hat - v_eq  # eq. (41)
+        out = self.law(v_e)
+        self.commands += 1
+        if out.saturated:
+            self.saturated_commands += 1
+        return ControlOutput(
+            f=out.f,
+            f_raw=out.f_raw,
+            saturated=out.saturated,
+            sigma=out.sigma,
+            sigma_norm=out.sigma_norm,
+            reference=ref.p,
+            v_eq=v_eq,
+            v_e=v_e,
+            mode=self.mode,
+        )
+
+    # -- events and requests -------------------------------------------------------
+    def _suspend_on_collision(self, t: float, tip: np.ndarray) -> str:
+        ok, msg = self.supervisor.suspend(t, tip, reason="collision")
+        if not ok:
+            self.collisions_ignored += 1
+        return msg
+
+    def notify_collision(self, t_detect: float) -> tuple[bool, str]:
+        """A collision was detected at sample time ``t_detect`` (s): suspend at the tip estimated then.
+
+        If the estimate of that sample has been processed, the hold point is its
+        tip and the suspension acts from the next sample; if it has not arrived
+        yet, the suspension is armed and acts when it arrives (before its torque
+        is computed). Ignored (False) when suspend-on-collision is off.
+        """
+        if not self.cfg.suspend_on_collision:
+            self.collisions_ignored += 1
+            return False, "collision ignored (suspend.on_collision is false)"
+        if self.mode is Mode.SUSPENDED:
+            self.collisions_ignored += 1
+            return False, f"collision while suspended: still holding {self.hold_position}"
+        k_d = self.sample_index(t_detect)
+        if self.last_k is None or k_d > self.last_k:
+            self._pending_collision = k_d
+            return True, f"collision at t = {t_detect:.3f} s armed: suspends when its estimate arrives"
+        tip = self._tips.get(k_d, self.last_tip)
+        ok, msg = self.supervisor.suspend(t_detect, tip, reason="collision")
+        if not ok:
+            self.collisions_ignored += 1
+        return ok, msg
+
+    def set_suspend(self, suspend: bool, t: float | None = None) -> tuple[bool, str]:
+        """Suspend (hold the last estimated tip) or resume tracking; (False, why) when it does not apply."""
+        t_now = t if t is not None else (self.last_k * self.dt if self.last_k is not None else 0.0)
+        if suspend:
+            if self.mode is Mode.SUSPENDED:
+                return self.supervisor.suspend(t_now, self.hold_position)  # answers "already suspended"
+            if self.last_tip is None:
+                return False, "no state estimate yet: nothing to hold"
+            self._pending_collision = None
+            return self.supervisor.suspend(t_now, self.last_tip, reason="request")
+        return self.supervisor.resume(t_now, self.last_tip)

@@ -1,0 +1,205 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
+"""Tip reference trajectories in the base frame O1XY (section 6.1, eq. 56).
+
+The paper gives the path (the straight line X + Y = D from (D, 0) to (0, D),
+reached at t = 2 s) but not the time law. We use the quintic minimum-jerk law
+
+    s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5,   tau = (t - t0) / T in [0, 1],
+
+which has zero velocity and zero acceleration at both ends, so the reference
+starts and stops without a step in the commanded acceleration (that would
+excite the beams). Before its start time a trajectory holds its first point and
+after its end its last point.
+
+Every trajectory answers ``sample(t) -> TipReference`` (position m, velocity
+m/s, acceleration m/s^2) and ``remaining(t_cut, start, t_start)``: the rest of
+the motion that was left at ``t_cut``, re-planned from ``start`` beginning at
+``t_start`` with the same law (used to resume after a suspend, section 5.3).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class TipReference:
+    """Reference tip state at one time: position (m), velocity (m/s), acceleration (m/s^2)."""
+
+    p: np.ndarray
+    dp: np.ndarray
+    ddp: np.ndarray
+
+
+def quintic(tau: float) -> tuple[float, float, float]:
+    """Minimum-jerk law s(tau), ds/dtau, d2s/dtau2 for tau clipped to [0, 1]."""
+    if tau <= 0.0:
+        return 0.0, 0.0, 0.0
+    if tau >= 1.0:
+        return 1.0, 0.0, 0.0
+    t2 = tau * tau
+    t3 = t2 * tau
+    s = t3 * (10.0 - 15.0 * tau + 6.0 * t2)
+    ds = 30.0 * t2 * (1.0 - 2.0 * tau + t2)
+    dds = 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * t2)
+    return s, ds, dds
+
+
+class Trajectory:
+    """Interface of a tip reference trajectory."""
+
+    def sample(self, t: float) -> TipReference:
+        """Reference at time t (s)."""
+        raise NotImplementedError
+
+    def remaining(self, t_cut: float, start: Sequence[float], t_start: float) -> Trajectory:
+        """Rest of the motion left at ``t_cut``, from point ``start`` (m) beginning at ``t_start`` (s)."""
+        raise NotImplementedError
+
+    @property
+    def points(self) -> np.ndarray:
+        """Points (m) the trajectory passes through, shape (n, 2); used for workspace checks."""
+        raise NotImplementedError
+
+    @property
+    def end_time(self) -> float:
+        """Time (s) after which the reference is constant."""
+        raise NotImplementedError
+
+
+class FixedPoint(Trajectory):
+    """Constant reference (X, Y): the suspend reference of eq. (55)."""
+
+    def __init__(self, point: Sequence[float], min_move_time: float = 0.5) -> None:
+        self._p = np.asarray(point, dtype=float).reshape(2).copy()
+        self._min_move_time = float(min_move_time)
+
+    def sample(self, t: float) -> TipReference:
+        """Reference at time t: always the point, zero velocity and acceleration."""
+        return TipReference(self._p.copy(), np.zeros(2), np.zeros(2))
+
+    def remaining(self, t_cut: float, start: Sequence[float], t_start: float) -> Trajectory:
+        """Move back from ``start`` to the point with the quintic law (``min_move_time`` s)."""
+        start = np.asarray(start, dtype=float).reshape(2)
+        return WaypointTrajectory([start, self._p], [self._min_move_time], t_start, self._min_move_time)
+
+    @property
+    def points(self) -> np.ndarray:
+        """The single point, shape (1, 2)."""
+        return self._p.reshape(1, 2).copy()
+
+    @property
+    def end_time(self) -> float:
+        """Constant from the start: -inf."""
+        return -math.inf
+
+
+class WaypointTrajectory(Trajectory):
+    """Straight segments between waypoints, each with the quintic law (stops at every waypoint).
+
+    ``waypoints``: (n, 2) points in m; ``durations``: n - 1 segment times in s;
+    ``start_time``: when the first segment begins (s). ``min_segment_time`` (s)
+    bounds the duration of a re-planned segment from below.
+    """
+
+    def __init__(
+        self,
+        waypoints: Sequence[Sequence[float]],
+        durations: Sequence[float],
+        start_time: float = 0.0,
+        min_segment_time: float = 0.5,
+    ) -> None:
+        wp = np.asarray(waypoints, dtype=float)
+        if wp.ndim != 2 or wp.shape[1] != 2 or wp.shape[0] < 2:
+            raise ValueError(f"waypoints: need at least two (X, Y) points in m, got shape {wp.shape}")
+        dur = np.asarray(durations, dtype=float).reshape(-1)
+        if dur.shape[0] != wp.shape[0] - 1:
+            raise ValueError(f"durations: need {wp.shape[0] - 1} segment times for {wp.shape[0]} waypoints")
+        if not (np.all(np.isfinite(wp)) and np.all(np.isfinite(dur)) and np.all(dur > 0.0)):
+            raise ValueError("waypoints/durations: must be finite, durations > 0 s")
+        if not math.isfinite(start_time):
+            raise ValueError("start_time: must be finite (s)")
+        self._wp = wp.copy()
+        self._dur = dur.copy()
+        self._t0 = float(start_time)
+        self._bounds = self._t0 + np.concatenate([[0.0], np.cumsum(dur)])
+        self._min_segment_time = float(min_segment_time)
+
+    @property
+    def waypoints(self) -> np.ndarray:
+        """Waypoints (m), shape (n, 2)."""
+        return self._wp.copy()
+
+    @property
+    def durations(self) -> np.ndarray:
+        """Segment durations (s)."""
+        return self._dur.copy()
+
+    @property
+    def start_time(self) -> float:
+        """Start of the first segment (s)."""
+        return self._t0
+
+    @property
+    def points(self) -> np.ndarray:
+        """The waypoints (m), shape (n, 2)."""
+        return self._wp.copy()
+
+    @property
+    def end_time(self) -> float:
+        """End of the last segment (s)."""
+        return float(self._bounds[-1])
+
+    def _segment(self, t: float) -> int:
+        """Index of the segment active at t (the last one after the end)."""
+        j = int(np.searchsorted(self._bounds, t, side="right")) - 1
+        return min(max(j, 0), len(self._dur) - 1)
+
+    def sample(self, t: float) -> TipReference:
+        """Reference at time t (s): quintic law along the active segment."""
+        j = self._segment(t)
+        T = self._dur[j]
+        s, ds, dds = quintic((t - self._bounds[j]) / T)
+        d = self._wp[j + 1] - self._wp[j]
+        return TipReference(self._wp[j] + s * d, (ds / T) * d, (dds / (T * T)) * d)
+
+    def remaining(self, t_cut: float, start: Sequence[float], t_start: float) -> Trajectory:
+        """Rest of the path left at ``t_cut``: ``start`` -> the waypoints not yet reached.
+
+        The first new segment goes straight from ``start`` to the end of the
+        segment that was active at ``t_cut``; its duration keeps the original
+        segment's average speed (duration scaled by the distance left), at least
+        ``min_segment_time``. Later segments keep their durations. When
+        ``t_cut`` is past the end, the rest is the move from ``start`` to the
+        final point.
+        """
+        start = np.asarray(start, dtype=float).reshape(2)
+        j = self._segment(t_cut)
+        rest = self._wp[j + 1 :]
+        seg_len = float(np.linalg.norm(self._wp[j + 1] - self._wp[j]))
+        left = float(np.linalg.norm(rest[0] - start))
+        if seg_len > 0.0:
+            T0 = self._dur[j] * left / seg_len
+        else:
+            T0 = self._dur[j]
+        T0 = max(T0, self._min_segment_time)
+        return WaypointTrajectory(
+            np.vstack([start, rest]),
+            np.concatenate([[T0], self._dur[j + 1 :]]),
+            t_start,
+            self._min_segment_time,
+        )
+
+
+def straight_line(D: float = 0.5, move_time: float = 2.0, start_time: float = 0.0) -> WaypointTrajectory:
+    """Paper's reference of section 6.1: X + Y = D (eq. 56) from (D, 0) to (0, D) in ``move_time`` s."""
+    if not (math.isfinite(D) and D > 0.0):
+        raise ValueError(f"D: must be a positive length in m, got {D}")
+    if not (math.isfinite(move_time) and move_time > 0.0):
+        raise ValueError(f"move_time: must be a positive time in s, got {move_time}")
+    return WaypointTrajectory([[D, 0.0], [0.0, D]], [move_time], start_time)

@@ -1,0 +1,286 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
+"""ROS 2 node ``smc``: sliding-mode tip controller with suspend control (section 5).
+
+Adapter only: the per-sample computation is ``flexarm_controller.core.TipController``.
+
+* on ``state_estimate(k)``: f(k) by eq. (53), published as ``torque_command``
+  stamped with the estimate's t_k, plus ``reference`` and ``controller_status``;
+* on ``collision``: suspend at the tip estimated at the detection sample (eqs. 54-55);
+* service ``set_suspend``: suspend / resume; a request that does not apply answers
+  ``success = false`` with the reason;
+* watchdog (wall clock, a liveness check): after ``watchdog_timeout`` s without a
+  valid estimate it commands zero torque (see ``_on_watchdog``), reports
+  ``watchdog_active`` and recovers on the next valid estimate.
+
+Time is the estimate's stamp, never wall time (the watchdog measures only how long
+the estimates have been missing).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from flexarm_sim.ros_common import (
+    BASE_FRAME,
+    DATA_QOS,
+    DEFAULT_NAMESPACE,
+    SERVICES,
+    TOPICS,
+    Throttle,
+    dt_to_ns,
+    finite_vector,
+    ns_to_stamp,
+    run_node,
+    stamp_to_ns,
+)
+from geometry_msgs.msg import Point, PointStamped
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+
+from flexarm_controller.core.config import ConfigError, ControllerConfig, load_defaults, validate
+from flexarm_controller.core.controller import TipController
+from flexarm_controller.core.supervisor import Mode
+from flexarm_msgs.msg import CollisionEvent, ControllerStatus, StateEstimate, TorqueCommand
+from flexarm_msgs.srv import SetSuspend
+
+NAN_POINT = (math.nan, math.nan)
+
+
+def build_model(cfg: ControllerConfig) -> Any:
+    """The flexarm_sim model the design uses (same parameters and modes as the estimator)."""
+    from flexarm_sim.core.model import FlexArmModel
+    from flexarm_sim.core.params import ParameterError, load_params
+
+    try:
+        params = load_params(cfg.arm_params_file) if cfg.arm_params_file else load_params()
+    except ParameterError as exc:
+        raise ConfigError("arm_params_file", str(exc)) from exc
+    return FlexArmModel(params, n_modes=cfg.n_modes)
+
+
+class SmcNode(Node):
+    """Sliding-mode controller node (see module docstring)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("smc", namespace=kwargs.pop("namespace", DEFAULT_NAMESPACE), **kwargs)
+        self.exit_code = 0
+        self._throttle = Throttle(1.0)
+        defaults = load_defaults()
+        values: dict[str, Any] = {}
+        for key, default in defaults.items():
+            self.declare_parameter(key, default, ParameterDescriptor(dynamic_typing=True))
+            values[key] = self.get_parameter(key).value
+        self.cfg = validate(values)  # ConfigError names the key
+        self.model = build_model(self.cfg)
+        self.ctrl = TipController(self.model, self.cfg)
+        self.n = int(self.model.n_state)
+        self.dt_ns = dt_to_ns(self.model.dt)
+        self._check_initial_angles()
+
+        self.pub_cmd = self.create_publisher(TorqueCommand, TOPICS["torque_command"], DATA_QOS)
+        self.pub_ref = self.create_publisher(PointStamped, TOPICS["reference"], DATA_QOS)
+        self.pub_status = self.create_publisher(ControllerStatus, TOPICS["controller_status"], DATA_QOS)
+        self.create_subscription(StateEstimate, TOPICS["state_estimate"], self._on_estimate, DATA_QOS)
+        self.create_subscription(CollisionEvent, TOPICS["collision"], self._on_collision, DATA_QOS)
+        self.create_service(SetSuspend, SERVICES["set_suspend"], self._on_set_suspend)
+
+        # counters (ControllerStatus)
+        self.commands_sent = 0
+        self.rejected_estimates = 0
+        self.watchdog_trips = 0
+        self.watchdog_active = False
+        self._last_ns: int | None = None  # stamp of the last accepted estimate
+        self._last_wall: float | None = None  # monotonic time of the last accepted estimate
+        self._safe_ns: int | None = None  # stamp of the last zero-torque watchdog command
+        self._last_sigma = math.nan
+        self._prev_fired = False
+        self._events_k: set[int] = set()  # sample indices of collision events received
+        self._deferred: StateEstimate | None = None
+        self._sync_timer = None
+        period = min(self.cfg.watchdog_timeout / 4.0, 0.005)
+        self._watchdog_timer = self.create_timer(period, self._on_watchdog)
+        self.get_logger().info(
+            f"smc ready: N = {self.cfg.n_modes}, linearization = {self.cfg.linearization}, "
+            f"F = {self.cfg.F}, delta = {self.cfg.delta}, trajectory = {self.cfg.trajectory_kind}, "
+            f"watchdog {self.cfg.watchdog_timeout * 1e3:.0f} ms"
+        )
+
+    # -- helpers --------------------------------------------------------------------
+    def _check_initial_angles(self) -> None:
+        tip0 = self.ctrl.kin.forward(self.cfg.initial_theta)
+        ref0 = self.ctrl.reference(self.cfg.start_time)[0].p
+        gap = float(np.linalg.norm(tip0 - ref0))
+        if gap > 5e-3:
+            self.get_logger().warning(
+                f"initial_theta1/2 put the tip {gap * 1e3:.1f} mm from the trajectory start "
+                f"({ref0[0]:.4f}, {ref0[1]:.4f}) m: expect a transient at the start"
+            )
+
+    def _reject(self, why: str) -> None:
+        self.rejected_estimates += 1
+        self._throttle("reject", self.get_logger().warning, f"state_estimate rejected: {why}")
+
+    def _publish_status(self, stamp: Any) -> None:
+        msg = ControllerStatus()
+        msg.header.stamp = stamp
+        msg.header.frame_id = BASE_FRAME
+        msg.mode = self.ctrl.mode.value
+        msg.watchdog_active = self.watchdog_active
+        hp = self.ctrl.hold_position
+        hp = NAN_POINT if hp is None else (float(hp[0]), float(hp[1]))
+        msg.hold_position = Point(x=hp[0], y=hp[1], z=0.0)
+        msg.sigma_norm = float(self._last_sigma)
+        msg.commands_sent = self.commands_sent
+        msg.saturated_commands = self.ctrl.saturated_commands
+        msg.rejected_estimates = self.rejected_estimates
+        msg.watchdog_trips = self.watchdog_trips
+        self.pub_status.publish(msg)
+
+    def _publish_command(self, stamp: Any, f: Sequence[float]) -> None:
+        cmd = TorqueCommand()
+        cmd.header.stamp = stamp
+        cmd.header.frame_id = BASE_FRAME
+        cmd.torque = [float(f[0]), float(f[1])]
+        self.pub_cmd.publish(cmd)
+        self.commands_sent += 1
+
+    # -- callbacks ------------------------------------------------------------------
+    def _on_estimate(self, msg: StateEstimate) -> None:
+        if self._deferred is not None:  # keep the order: the deferred one goes first
+            self._flush_deferred()
+        t_ns = stamp_to_ns(msg.header.stamp)
+        if self._last_ns is not None and t_ns <= self._last_ns:
+            what = "repeated" if t_ns == self._last_ns else "stale"
+            self._reject(f"{what} stamp {t_ns * 1e-9:.6f} s (last {self._last_ns * 1e-9:.6f} s)")
+            return
+        v = finite_vector(msg.state, self.n)
+        if v is None:
+            self._reject(f"state must be {self.n} finite values, got {len(msg.state)}")
+            return
+        k = int(round(t_ns / self.dt_ns))
+        rising = bool(msg.detector_fired) and not self._prev_fired
+        wait = (
+            rising
+            and self.cfg.collision_sync_timeout > 0.0
+            and self.cfg.suspend_on_collision
+            and self.ctrl.mode is Mode.TRACKING
+            and k not in self._events_k
+        )
+        if wait:
+            # The collision event of this sample may still be in flight on its own topic:
+            # wait for it (bounded) so that the suspend acts on this very sample (determinism).
+            self._deferred = msg
+            self._sync_timer = self.create_timer(self.cfg.collision_sync_timeout, self._flush_deferred)
+            return
+        self._process(msg, t_ns, v)
+
+    def _flush_deferred(self) -> None:
+        if self._sync_timer is not None:
+            self._sync_timer.cancel()
+            self.destroy_timer(self._sync_timer)
+            self._sync_timer = None
+        msg, self._deferred = self._deferred, None
+        if msg is not None:
+            t_ns = stamp_to_ns(msg.header.stamp)
+            self._process(msg, t_ns, finite_vector(msg.state, self.n))
+
+    def _process(self, msg: StateEstimate, t_ns: int, v: np.ndarray) -> None:
+        self._prev_fired = bool(msg.detector_fired)
+        mode_before = self.ctrl.mode
+        out = self.ctrl.step(t_ns * 1e-9, v)
+        self._last_ns = t_ns
+        self._last_wall = time.monotonic()
+        self._safe_ns = None
+        self._last_sigma = out.sigma_norm
+        if out.mode is not mode_before and self.ctrl.last_message:
+            self.get_logger().warning(self.ctrl.last_message)
+        if self.watchdog_active:
+            self.watchdog_active = False
+            self.get_logger().info(f"watchdog: estimates back at t = {t_ns * 1e-9:.3f} s, control resumed")
+        if out.saturated:
+            self._throttle(
+                "sat", self.get_logger().warning, f"torque saturated: {out.f_raw} N m -> {out.f} N m"
+            )
+        stamp = msg.header.stamp
+        self._publish_command(stamp, out.f)
+        ref = PointStamped()
+        ref.header.stamp = stamp
+        ref.header.frame_id = BASE_FRAME
+        ref.point = Point(x=float(out.reference[0]), y=float(out.reference[1]), z=0.0)
+        self.pub_ref.publish(ref)
+        self._publish_status(stamp)
+
+    def _on_collision(self, msg: CollisionEvent) -> None:
+        t_ns = stamp_to_ns(msg.header.stamp)
+        k = int(round(t_ns / self.dt_ns))
+        self._events_k.add(k)
+        ok, text = self.ctrl.notify_collision(t_ns * 1e-9)
+        log = self.get_logger().warning if ok else self.get_logger().info
+        log(f"collision event at t = {t_ns * 1e-9:.3f} s (link {msg.link}, {msg.method}): {text}")
+        if self._deferred is not None:
+            self._flush_deferred()
+
+    def _on_set_suspend(self, request: SetSuspend.Request, response: SetSuspend.Response) -> Any:
+        ok, text = self.ctrl.set_suspend(bool(request.suspend))
+        response.success = bool(ok)
+        response.message = text
+        hp = self.ctrl.hold_position if self.ctrl.mode is Mode.SUSPENDED else None
+        hp = NAN_POINT if hp is None else (float(hp[0]), float(hp[1]))
+        response.hold_position = Point(x=hp[0], y=hp[1], z=0.0)
+        (self.get_logger().info if ok else self.get_logger().warning)(
+            f"set_suspend({request.suspend}): {text}"
+        )
+        return response
+
+    def _on_watchdog(self) -> None:
+        """Safe state: zero torque when no valid estimate came for ``watchdog_timeout`` s (wall clock).
+
+        Zero torque, not "hold": without estimates there is no feedback, and a
+        held non-zero torque keeps accelerating a horizontal arm; with zero
+        torque the arm coasts and the Kelvin-Voigt damping takes the vibration
+        out. The command is repeated every timeout while the estimates stay
+        away, stamped one sample after the previous command (t_last + dt, ...),
+        so it is the newest command the plant has and never collides with the
+        stamp of a command already sent. Armed after the first valid estimate.
+        """
+        if self._last_wall is None or self._last_ns is None:
+            return
+        now = time.monotonic()
+        if now - self._last_wall < self.cfg.watchdog_timeout:
+            return
+        if not self.watchdog_active:
+            self.watchdog_active = True
+            self.watchdog_trips += 1
+            self.get_logger().error(
+                f"watchdog: no valid state_estimate for {self.cfg.watchdog_timeout * 1e3:.0f} ms "
+                f"after t = {self._last_ns * 1e-9:.3f} s: commanding zero torque"
+            )
+        self._last_wall = now  # next safe command after another timeout
+        self._safe_ns = (self._safe_ns if self._safe_ns is not None else self._last_ns) + self.dt_ns
+        stamp = ns_to_stamp(self._safe_ns)
+        self._publish_command(stamp, (0.0, 0.0))
+        self._publish_status(stamp)
+
+    def close(self) -> None:
+        """Release timers (called by ``run_node`` before the node is destroyed)."""
+        if self._sync_timer is not None:
+            self._sync_timer.cancel()
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Console script ``smc``: run the node; exit 2 with the key named on a bad parameter."""
+    try:
+        return run_node(SmcNode, args=args)
+    except ConfigError as exc:
+        print(f"smc: bad parameter: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

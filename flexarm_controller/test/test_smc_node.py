@@ -1,0 +1,330 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
+"""Process tests of the ``smc`` node on loopback (own ROS_DOMAIN_ID, every process stopped by pid)."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+
+rclpy = pytest.importorskip("rclpy")
+from flexarm_controller.core.kinematics import TwoLinkKinematics  # noqa: E402
+from flexarm_sim.ros_common import DATA_QOS, sample_stamp  # noqa: E402
+from geometry_msgs.msg import PointStamped  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+
+from flexarm_msgs.msg import (  # noqa: E402
+    CollisionEvent,
+    ControllerStatus,
+    StateEstimate,
+    TorqueCommand,
+)
+from flexarm_msgs.srv import SetSuspend  # noqa: E402
+
+DOMAIN = 70 + (os.getpid() % 10)
+NS = "/flexarm"
+DT_NS = 1_000_000
+N_STATE = 12
+KIN = TwoLinkKinematics(0.34, 0.29)
+
+
+def _exe() -> list[str]:
+    """The installed console script (where `ros2 run` looks), else the module."""
+    root = Path(__file__).resolve().parents[2]
+    exe = root / "ros2_ws" / "install" / "flexarm_controller" / "lib" / "flexarm_controller" / "smc"
+    if exe.is_file() and os.access(exe, os.X_OK):
+        return [str(exe)]
+    return [sys.executable, "-m", "flexarm_controller.smc_node"]
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(DOMAIN), PYTHONUNBUFFERED="1")
+    return env
+
+
+def _stop(proc: subprocess.Popen) -> int | None:
+    """SIGINT, then SIGTERM, then SIGKILL, by pid; return the exit code."""
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+        if proc.poll() is not None:
+            break
+        proc.send_signal(sig)
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            continue
+    return proc.poll()
+
+
+def start_smc(*ros_args: str) -> subprocess.Popen:
+    args = [*_exe(), "--ros-args", "-r", f"__ns:={NS}", *ros_args]
+    return subprocess.Popen(args, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+class Probe:
+    """Test-side node: publishes estimates and collisions, records commands, calls set_suspend."""
+
+    def __init__(self) -> None:
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=DOMAIN)
+        self.node = rclpy.create_node("smc_probe", namespace=NS, context=self.ctx)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.pub_est = self.node.create_publisher(StateEstimate, "state_estimate", DATA_QOS)
+        self.pub_col = self.node.create_publisher(CollisionEvent, "collision", DATA_QOS)
+        self.cmds: list[TorqueCommand] = []
+        self.status: list[ControllerStatus] = []
+        self.refs: list[PointStamped] = []
+        self.subs = [
+            self.node.create_subscription(TorqueCommand, "torque_command", self.cmds.append, DATA_QOS),
+            self.node.create_subscription(
+                ControllerStatus, "controller_status", self.status.append, DATA_QOS
+            ),
+            self.node.create_subscription(PointStamped, "reference", self.refs.append, DATA_QOS),
+        ]
+        self.cli = self.node.create_client(SetSuspend, "set_suspend")
+
+    def spin_until(self, cond, timeout: float = 10.0) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if cond():
+                return True
+            self.ex.spin_once(timeout_sec=0.01)
+        return cond()
+
+    def wait_matched(self, timeout: float = 20.0) -> None:
+        ok = self.spin_until(
+            lambda: (
+                self.pub_est.get_subscription_count() > 0
+                and self.pub_col.get_subscription_count() > 0
+                and all(s.get_publisher_count() > 0 for s in self.subs)
+                and self.cli.service_is_ready()
+            ),
+            timeout,
+        )
+        assert ok, "smc did not come up (publishers/subscribers/service not matched)"
+
+    def estimate(self, k: int, state=None, fired: bool = False) -> None:
+        msg = StateEstimate()
+        msg.header.stamp = sample_stamp(k, DT_NS)
+        msg.state = list(state if state is not None else rest_state())
+        msg.detector_fired = fired
+        self.pub_est.publish(msg)
+
+    def collision(self, k: int) -> None:
+        msg = CollisionEvent()
+        msg.header.stamp = sample_stamp(k, DT_NS)
+        msg.method = "paper"
+        msg.link = 1
+        msg.position = math.nan
+        msg.impulse = math.nan
+        msg.estimated_time = msg.header.stamp
+        self.pub_col.publish(msg)
+
+    def call(self, suspend: bool) -> SetSuspend.Response:
+        fut = self.cli.call_async(SetSuspend.Request(suspend=suspend))
+        assert self.spin_until(fut.done, 10.0), "set_suspend did not answer"
+        return fut.result()
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        self.ex.shutdown()
+        rclpy.try_shutdown(context=self.ctx)
+
+
+def rest_state(p=(0.5, 0.0)) -> np.ndarray:
+    """Arm at rest with the rigid tip at p."""
+    v = np.zeros(N_STATE)
+    v[-2:] = KIN.inverse(p)
+    return v
+
+
+def stamp_k(msg) -> int:
+    return round((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) / DT_NS)
+
+
+def _graph(*ros_args: str):
+    proc = start_smc(*ros_args)
+    probe = None
+    try:
+        probe = Probe()
+        probe.wait_matched()
+        yield proc, probe
+    finally:
+        if probe is not None:
+            probe.close()
+        code = _stop(proc)
+        out, err = proc.communicate()
+        assert code == 0, f"smc exit {code}\n{out}\n{err}"
+
+
+@pytest.fixture
+def graph():
+    """The smc node with a long watchdog (5 s), so that test pauses never trip it."""
+    yield from _graph("-p", "watchdog_timeout:=5.0")
+
+
+@pytest.fixture
+def graph_default():
+    """The smc node with the default parameters (20 ms watchdog)."""
+    yield from _graph()
+
+
+def test_one_command_per_estimate_with_its_stamp(graph):
+    _, probe = graph
+    for k in range(20):
+        probe.estimate(k)
+        assert probe.spin_until(lambda k=k: len(probe.cmds) == k + 1 and len(probe.status) >= k + 1)
+    assert [stamp_k(c) for c in probe.cmds] == list(range(20))
+    assert [stamp_k(r) for r in probe.refs] == list(range(20))
+    np.testing.assert_allclose([probe.refs[0].point.x, probe.refs[0].point.y], [0.5, 0.0], atol=1e-12)
+    assert all(r.header.frame_id == "base" for r in probe.refs)
+    # at rest on the reference at t = 0 the error is zero, so is the torque
+    np.testing.assert_allclose(probe.cmds[0].torque, 0.0, atol=1e-9)
+    # the reference starts to move (quintic law): later commands are non-zero and finite
+    assert np.all(np.isfinite([c.torque for c in probe.cmds]))
+    assert np.any(np.abs(probe.cmds[-1].torque) > 0.0)
+    st = probe.status[-1]
+    assert st.mode == "TRACKING" and not st.watchdog_active
+    assert st.commands_sent == 20 and st.rejected_estimates == 0
+    assert math.isnan(st.hold_position.x)
+
+
+def test_bad_estimates_are_rejected_without_crash(graph):
+    proc, probe = graph
+    probe.estimate(5)
+    assert probe.spin_until(lambda: len(probe.cmds) == 1)
+    bad_nan = rest_state()
+    bad_nan[3] = math.nan
+    probe.estimate(6, bad_nan)  # NaN
+    probe.estimate(7, np.zeros(7))  # wrong size
+    probe.estimate(5)  # repeated stamp
+    probe.estimate(3)  # stale stamp
+    probe.estimate(8)  # good
+    assert probe.spin_until(lambda: len(probe.cmds) == 2)
+    assert probe.spin_until(lambda: probe.status[-1].rejected_estimates == 4)
+    assert [stamp_k(c) for c in probe.cmds] == [5, 8]
+    assert proc.poll() is None
+
+
+def test_set_suspend_service(graph):
+    _, probe = graph
+    res = probe.call(True)
+    assert not res.success and "no state estimate" in res.message  # nothing to hold yet
+    res = probe.call(False)
+    assert not res.success and "tracking" in res.message
+    p_tip = (0.48, 0.02)
+    probe.estimate(0, rest_state(p_tip))
+    assert probe.spin_until(lambda: len(probe.cmds) == 1)
+    res = probe.call(True)
+    assert res.success, res.message
+    np.testing.assert_allclose([res.hold_position.x, res.hold_position.y], p_tip, atol=1e-9)
+    res2 = probe.call(True)
+    assert not res2.success and "already suspended" in res2.message
+    np.testing.assert_allclose([res2.hold_position.x, res2.hold_position.y], p_tip, atol=1e-9)
+    for k in range(1, 400, 50):  # the reference stays at the held point while the line would move on
+        probe.estimate(k, rest_state(p_tip))
+    assert probe.spin_until(lambda: len(probe.refs) == 9)
+    for r in probe.refs[1:]:
+        np.testing.assert_allclose([r.point.x, r.point.y], p_tip, atol=1e-12)
+    assert probe.status[-1].mode == "SUSPENDED"
+    res = probe.call(False)
+    assert res.success, res.message
+    assert math.isnan(res.hold_position.x)
+    probe.estimate(400, rest_state(p_tip))
+    probe.estimate(401, rest_state(p_tip))
+    assert probe.spin_until(lambda: len(probe.refs) == 11)
+    # resumed without a jump: the re-planned reference starts at the held point
+    np.testing.assert_allclose([probe.refs[-2].point.x, probe.refs[-2].point.y], p_tip, atol=1e-6)
+    assert probe.status[-1].mode == "TRACKING"
+    assert not probe.call(False).success
+
+
+def test_watchdog_engages_and_recovers(graph_default):
+    _, probe = graph_default
+    for k in range(3):
+        probe.estimate(k)
+    assert probe.spin_until(lambda: len(probe.cmds) == 3)
+    # no estimates now: after 20 ms (wall) a zero-torque command stamped t_last + dt
+    assert probe.spin_until(lambda: any(s.watchdog_active for s in probe.status), 3.0)
+    safe = [c for c in probe.cmds if stamp_k(c) > 2]
+    assert safe and stamp_k(safe[0]) == 3
+    np.testing.assert_allclose(safe[0].torque, 0.0)
+    assert sorted(stamp_k(c) for c in safe) == [stamp_k(c) for c in safe]  # increasing stamps
+    trips = [s for s in probe.status if s.watchdog_active][-1].watchdog_trips
+    assert trips == 1
+    n_before = len(probe.cmds)
+    probe.estimate(100)
+    assert probe.spin_until(lambda: any(stamp_k(c) == 100 for c in probe.cmds[n_before:]))
+    assert probe.spin_until(lambda: stamp_k(probe.status[-1]) == 100)
+    assert not probe.status[-1].watchdog_active
+    assert probe.status[-1].watchdog_trips == 1
+
+
+def test_collision_event_suspends_at_the_detection_sample(graph):
+    _, probe = graph
+    line_tip = [(0.5 - 1e-4 * k, 1e-4 * k) for k in range(12)]
+    for k in range(10):
+        probe.estimate(k, rest_state(line_tip[k]))
+    assert probe.spin_until(lambda: len(probe.cmds) == 10)
+    # the event arrives after the estimate of its sample: hold = tip estimated at k = 7
+    probe.collision(7)
+    assert probe.spin_until(lambda: True, 0.2)
+    probe.estimate(10, rest_state(line_tip[10]), fired=True)
+    assert probe.spin_until(lambda: len(probe.refs) == 11)
+    np.testing.assert_allclose([probe.refs[-1].point.x, probe.refs[-1].point.y], line_tip[7], atol=1e-9)
+    st = probe.status[-1]
+    assert st.mode == "SUSPENDED"
+    np.testing.assert_allclose([st.hold_position.x, st.hold_position.y], line_tip[7], atol=1e-9)
+
+
+def test_detector_rising_edge_waits_for_its_event(graph):
+    _, probe = graph
+    for k in range(5):
+        probe.estimate(k)
+    assert probe.spin_until(lambda: len(probe.cmds) == 5)
+    tip5 = (0.499, 0.001)
+    probe.estimate(5, rest_state(tip5), fired=True)  # the event of sample 5 comes right after
+    probe.collision(5)
+    assert probe.spin_until(lambda: len(probe.refs) == 6)
+    # the command of sample 5 already uses the suspend reference (the node waited for the event)
+    np.testing.assert_allclose([probe.refs[-1].point.x, probe.refs[-1].point.y], tip5, atol=1e-9)
+    assert probe.status[-1].mode == "SUSPENDED"
+
+
+@pytest.mark.parametrize(
+    ("arg", "key"), [("delta:=-1.0", "delta"), ("trajectory_D:=0.9", "trajectory_D"), ("q5:=-2.0", "q5")]
+)
+def test_bad_parameter_exits_nonzero_naming_the_key(arg, key):
+    proc = start_smc("-p", arg)
+    try:
+        out, err = proc.communicate(timeout=60)
+    finally:
+        _stop(proc)
+    assert proc.returncode not in (0, None)
+    assert f"'{key}'" in err, err
+
+
+def test_sigterm_exits_zero():
+    proc = start_smc()
+    probe = None
+    try:
+        probe = Probe()
+        probe.wait_matched()
+        proc.send_signal(signal.SIGTERM)
+        code = proc.wait(timeout=10)
+    finally:
+        if probe is not None:
+            probe.close()
+        _stop(proc)
+    assert code == 0, proc.communicate()
