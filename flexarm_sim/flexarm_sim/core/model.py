@@ -1,0 +1,595 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
+"""Assumed-modes model of the simplified two-link flexible arm (Fig. 2, eqs. 1-13), plain numpy.
+
+Generalized coordinates q = (u_11..u_1N, u_21..u_2N, theta1, theta2), theta2 absolute;
+state v of eq. (11) = [du_1, du_2, u_1, u_2, dtheta1, dtheta2, theta1, theta2].
+
+Kinematics (e_i = (cos th_i, sin th_i), n_i = (-sin th_i, cos th_i), u_i(x) = sum_k u_ik phi_ik(x), eq. 8):
+  beam 1:  r = x e1 + u1(x) n1,                          0 <= x <= l1
+  O2    :  r = L1 e1 + u1(l1) n1                          (eqs. 57-58 with L1 = l1 + h1)
+  beam 2:  r = O2 + x e2 + u2(x) n2,                      0 <= x <= l2
+  tool  :  r = O2 + L2 e2 + u2(l2) n2                     (L2 = l2 + h2)
+Masses (design.md): hub 1 (J1) at O1 turning with theta1; tip unit 1 (m1, J3) at O2 turning
+with theta1 (phi'(l) = 0: no rotation relative to the link); hub 2 (J2) at O2 turning with
+theta2; tip unit 2 (m2, J4) at the tool point turning with theta2.
+
+Lagrange's equations with the full kinetic energy (all centripetal, Coriolis and u^2 dtheta^2
+terms; no small-deflection shortcut), strain energy 1/2 EI int u''^2 (no gravity: horizontal
+plane) and the Kelvin-Voigt dissipation c_D I int du'' u'' give
+
+    M(q) ddq + h(q, dq) = Q f + J^T(x_c) s,      h = Coriolis/centripetal + K q + D dq,
+
+which is eqs. (1)-(4) projected on the modes. The generalized inertial force of a mass
+element is (dr/dq)^T r'' (d/dt dT/ddq - dT/dq = int (dr/dq)^T r'' dm). All beam and tip
+mass contributions reduce to the moments int 1, x, x^2, phi, x phi, phi phi^T of each link
+(tip masses as point terms); see ``_scalar_terms``. Generalized forces (eqs. 3-4):
+tau1 - tau2 on theta1 and tau2 on theta2 (motor 2 sits on link 1's tip unit, virtual work
+tau1 dth1 + tau2 (dth2 - dth1)); no torque on the modes (phi'(0) = phi'(l) = 0).
+
+Note: the paper's eq. (2) writes the centripetal term of beam 2 as u2 (dth2 - dth1)^2; with
+theta2 absolute (eqs. 38, 57, 58) the frame of beam 2 turns at dth2, so this model has u2 dth2^2.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Sequence
+from types import SimpleNamespace
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import ArrayLike, NDArray
+
+from ._poly import Poly, PolyKernel
+from .modes import ModeSet, mode_set
+from .params import ArmParams
+
+__all__ = ["FlexArmModel"]
+
+#: RK4 stability bound on the imaginary axis is 2 sqrt(2) = 2.83; |lambda| dt below this is stable.
+RK4_STABILITY = 2.8
+
+# Indices of the scalar base quantities (rows of the base array).
+_C, _S, _U1, _DU1, _S2, _DS2, _W1, _W2, _QD1, _QD2, _QA1, _QA2, _G1, _G2 = range(14)
+_N_BASE = 14
+# Outputs of the compiled kernel (``_kernel_terms``).
+_PN0, _X1, _H1, _H2, _AL1, _AL2, _OW1, _OW2, _A22, _A12, _A21, _A11 = range(12)
+
+External = Sequence[tuple[int, float, float]]
+
+
+def _scalar_terms(x: Sequence, k: SimpleNamespace) -> tuple:
+    """Scalar parts of M(q) and of the velocity-product terms h(q, dq), written once.
+
+    x = (c, s, U1, dU1, S2, dS2, w1, w2, qd1, qd2, qa1, qa2, ...) with c, s = cos, sin(th2 - th1),
+    U1 = u1(l1), S2 = int u2 dm over link 2 (beam + m2), w_i = dth_i, qd_i = u_i^T M_i du_i,
+    qa_i = u_i^T M_i u_i (M_i the modal mass matrix of link i with its tip mass). Works on numpy
+    arrays (values) and on ``Poly`` variables (for the compiled kernel).
+    Returns (Pn0, X1, h1, h2, M11, M12, M22, al1, al2).
+    """
+    c, s, U1, dU1, S2, dS2, w1, w2, qd1, qd2, qa1, qa2 = x[:12]
+    # Velocity-product acceleration of O2 in frame 1 (e1, n1), eq. (2) bracket.
+    Ae0 = -w1 * (k.L1 * w1 + 2.0 * dU1)
+    An0 = -U1 * w1 * w1
+    # Link 2 (beam 2 + m2) velocity-product terms of int r'' dm, projected on n1 / e1.
+    G = k.m1_2 * w2 * w2 + 2.0 * dS2 * w2
+    H = S2 * w2 * w2
+    Pn0 = k.m0_2 * An0 - s * G - c * H
+    Pe0 = k.m0_2 * Ae0 - c * G + s * H
+    X1 = c * An0 - s * Ae0  # O2 acceleration on n2
+    X2 = s * An0 + c * Ae0  # O2 acceleration on e2
+    h1 = 2.0 * w1 * qd1 + k.L1 * Pn0 - U1 * Pe0  # eq. (3), velocity terms
+    h2 = k.m1_2 * X1 - S2 * X2 + 2.0 * w2 * qd2  # eq. (4), velocity terms
+    al1 = k.L1 * c + U1 * s  # coupling theta1 <-> u2 (eq. 2: L1 cos + u1(l1) sin)
+    al2 = k.m1_2 * c - S2 * s  # coupling theta2 <-> u1(l1)
+    M11 = k.J_th1 + qa1 + k.m0_2 * U1 * U1
+    M12 = k.m1_2 * al1 + S2 * (U1 * c - k.L1 * s)
+    M22 = k.J_th2 + qa2
+    return (Pn0, X1, h1, h2, M11, M12, M22, al1, al2)
+
+
+def _kernel_terms(x: Sequence, k: SimpleNamespace) -> list:
+    """Outputs of the fast kernel: the terms of ``_scalar_terms`` plus the 2x2 Schur complement.
+
+    S = M_tt - M_ta Maa^-1 M_at with Maa^-1 = D0^-1 + g1 R1 + g2 R2 and the columns of M_at
+    col1 = C10 + al1 S, col2 = C20 + al2 E; k.gam[m][p][q] = C_p^T R_m C_q for C in (C10, C20, S, E).
+    Returns (Pn0, X1, h1, h2, al1, al2, w1^2, w2^2, adj(S) row-major = (s22, -s12, -s12, s11)).
+    """
+    Pn0, X1, h1, h2, M11, M12, M22, al1, al2 = _scalar_terms(x, k)
+    w1, w2, g1, g2 = x[_W1], x[_W2], x[_G1], x[_G2]
+    cols = (((0, 1.0), (2, al1)), ((1, 1.0), (3, al2)))
+
+    def quad(i: int, j: int):  # col_i^T Maa^-1 col_j
+        tot = 0.0
+        for m, gm in enumerate((1.0, g1, g2)):
+            part = 0.0
+            for p, cp in cols[i]:
+                for q, cq in cols[j]:
+                    part = part + (cp * cq) * k.gam[m][p][q]
+            tot = tot + gm * part
+        return tot
+
+    s11 = M11 - quad(0, 0)
+    s12 = M12 - quad(0, 1)
+    s22 = M22 - quad(1, 1)
+    return [Pn0, X1, h1, h2, al1, al2, w1 * w1, w2 * w2, s22, -s12, -s12, s11]
+
+
+class FlexArmModel:
+    """Equations of motion, observation and helpers of the two-link flexible arm (eqs. 1-13, 57-59).
+
+    params : validated :class:`ArmParams`; n_modes : N modes per link (default params.n_modes).
+    All array methods accept a leading batch: v of shape (..., n_state).
+    """
+
+    def __init__(self, params: ArmParams, n_modes: int | None = None) -> None:
+        n = params.n_modes if n_modes is None else n_modes
+        if isinstance(n, bool) or int(n) != n or n < 1:
+            raise ValueError(f"n_modes: must be an integer >= 1, got {n_modes!r}")
+        N = int(n)
+        p = params
+        self.params = p
+        self.n_modes = N
+        self.n_q = 2 * N + 2
+        self.n_state = 4 * N + 4
+        self.dt = float(p.dt)
+        self.L1 = p.rigid_length1
+        self.L2 = p.rigid_length2
+        self.modes: tuple[ModeSet, ModeSet] = (mode_set(p.link_length1, N), mode_set(p.link_length2, N))
+        # State slices of eq. (11).
+        self.idx_du = slice(0, 2 * N)
+        self.idx_u = slice(2 * N, 4 * N)
+        self.idx_dtheta = slice(4 * N, 4 * N + 2)
+        self.idx_theta = slice(4 * N + 2, 4 * N + 4)
+        self._build_constants()
+        self._kernel = PolyKernel(_kernel_terms([Poly.var(i) for i in range(_N_BASE)], self._k), _N_BASE)
+
+    # ------------------------------------------------------------------ constants
+    def _build_constants(self) -> None:
+        p, N = self.params, self.n_modes
+        m1s, m2s = self.modes
+        l1, l2, L1, L2 = p.link_length1, p.link_length2, self.L1, self.L2
+        rs1, rs2 = p.mass_per_length1, p.mass_per_length2
+        e1, e2 = m1s.tip, m2s.tip
+        k = SimpleNamespace(L1=L1, L2=L2)
+        # Link-2 family (beam 2 + m2 at x = L2): int 1, x, x^2 dm.
+        k.m0_2 = rs2 * l2 + p.tip_mass2
+        k.m1_2 = rs2 * l2**2 / 2.0 + p.tip_mass2 * L2
+        m2_2 = rs2 * l2**3 / 3.0 + p.tip_mass2 * L2**2
+        s2f = rs2 * m2s.integral + p.tip_mass2 * e2  # int phi dm
+        w2f = rs2 * m2s.moment + p.tip_mass2 * L2 * e2  # int x phi dm
+        M2f = rs2 * m2s.gram + p.tip_mass2 * np.outer(e2, e2)  # int phi phi^T dm
+        # Link-1 family (beam 1 + m1 at x = L1).
+        m2_1 = rs1 * l1**3 / 3.0 + p.tip_mass1 * L1**2
+        w1f = rs1 * m1s.moment + p.tip_mass1 * L1 * e1
+        M1f = rs1 * m1s.gram + p.tip_mass1 * np.outer(e1, e1)
+        # Rotational inertias: J1, J3 turn with theta1, J2, J4 with theta2.
+        k.J_th1 = p.hub_inertia1 + p.tip_inertia1 + m2_1 + k.m0_2 * L1**2
+        k.J_th2 = p.hub_inertia2 + p.tip_inertia2 + m2_2
+        self._k = k
+        self._e1, self._e2, self._s2f = e1, e2, s2f
+        self._M1f, self._M2f = M1f, M2f
+        Z = np.zeros(N)
+        self._E = np.concatenate([e1, Z])  # u1(l1) direction in the modal block
+        self._Sv = np.concatenate([Z, s2f])  # int u2 dm direction
+        self._C10 = np.concatenate([w1f + k.m0_2 * L1 * e1, Z])  # theta1 column, constant part
+        self._C20 = np.concatenate([Z, w2f])  # theta2 column, constant part
+        A1 = M1f + k.m0_2 * np.outer(e1, e1)
+        self._D0 = scipy.linalg.block_diag(A1, M2f)  # modal block of M at c = 0
+        # Stiffness K_i = EI_i Psi_i (eq. 49) and Kelvin-Voigt damping D_i = c_D I_i Psi_i.
+        K = scipy.linalg.block_diag(p.flexural_rigidity1 * m1s.psi, p.flexural_rigidity2 * m2s.psi)
+        D = p.kelvin_voigt_damping * scipy.linalg.block_diag(
+            p.second_moment1 * m1s.psi, p.second_moment2 * m2s.psi
+        )
+        self._K, self._Dmp = K, D
+        # Fast path: Maa(c) = D0 + c (E S^T + S E^T); Woodbury: Maa^-1 = D0^-1 + g1 R1 + g2 R2,
+        # g1 = -c / Delta, g2 = -c^2 / Delta, Delta = 1 - c^2 sig_e sig_s.
+        D0i = np.linalg.inv(self._D0)
+        D0i = 0.5 * (D0i + D0i.T)
+        U = np.stack([self._E, self._Sv], axis=1)
+        W = np.stack([self._Sv, self._E], axis=1)
+        P, Qm = D0i @ U, W.T @ D0i
+        Gm = W.T @ D0i @ U
+        adjG = np.array([[Gm[1, 1], -Gm[0, 1]], [-Gm[1, 0], Gm[0, 0]]])
+        self._sig = -np.linalg.det(Gm)  # = sig_e sig_s (trace G = 0)
+        R = (D0i, P @ Qm, P @ adjG @ Qm)
+        self._D0i = D0i
+        self._R12 = np.stack(R[1:]).reshape(2, -1)
+        self._Rst = np.concatenate(R, axis=0)  # (3 * 2N, 2N)
+        Cv = (self._C10, self._C20, self._Sv, self._E)
+        k.gam = [[[float(cp @ Rm @ cq) for cq in Cv] for cp in Cv] for Rm in R]
+        self._Zc0 = np.concatenate([R[0] @ cv for cv in Cv])[:, None]
+        self._Zc12 = np.concatenate([np.stack([R[1] @ cv, R[2] @ cv], axis=1) for cv in Cv])
+        self._SE = np.stack([self._Sv, self._E])  # (2, 2N): directions scaled by alpha1, alpha2
+        self._C0 = np.stack([self._C10, self._C20])
+        n = self.n_state
+        # Linear functionals of v: U1, dU1, S2, dS2, w1, w2 into the base rows.
+        lin = np.zeros((n, _N_BASE))
+        lin[2 * N : 3 * N, _U1] = e1
+        lin[0:N, _DU1] = e1
+        lin[3 * N : 4 * N, _S2] = s2f
+        lin[N : 2 * N, _DS2] = s2f
+        lin[4 * N, _W1] = 1.0
+        lin[4 * N + 1, _W2] = 1.0
+        self._linT = np.ascontiguousarray(lin.T)
+        self._Mblk = scipy.linalg.block_diag(M1f, M2f)
+        sum4 = np.zeros((4, 4 * N))  # sum4 @ (aM * [du; u]) = [qd1, qd2, qa1, qa2]
+        for j in range(4):
+            sum4[j, j * N : (j + 1) * N] = 1.0
+        self._sum4T = sum4
+        dk = np.zeros((2 * N, n))  # dk @ v = D du + K u
+        dk[:, 0 : 2 * N] = D
+        dk[:, 2 * N : 4 * N] = K
+        self._dkT = dk
+        self._E2T = np.ascontiguousarray(np.stack([self._E, self._Sv]).T)  # e1 Pn0 on u1, s2f X1 on u2
+        self._rep = np.kron(np.eye(2), np.ones((N, 1)))  # (2N, 2): w_i^2 onto the modes of link i
+        self._Qf = np.array([[1.0, 0.0], [-1.0, 1.0]])  # f @ Qf = (tau1 - tau2, tau2), eqs. (3)-(4)
+        # Observation matrix C of eq. (13): piezo (eq. 6) and potentiometers (eq. 7).
+        C = np.zeros((4, n))
+        C[0, 2 * N : 3 * N] = p.sensor_gain1 * m1s.slope_difference(p.sensor_position, p.sensor_length)
+        C[1, 3 * N : 4 * N] = p.sensor_gain2 * m2s.slope_difference(p.sensor_position, p.sensor_length)
+        C[2, 4 * N + 2] = p.sensor_gain3
+        C[3, 4 * N + 3] = p.sensor_gain4
+        C.setflags(write=False)
+        self._C = C
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def C(self) -> NDArray[np.float64]:
+        """Observation matrix C of eq. (13), (4, n_state): y1, y2 piezo (eq. 6), y3, y4 = a theta (eq. 7)."""
+        return self._C
+
+    def _flat(self, v: ArrayLike) -> tuple[NDArray, tuple[int, ...]]:
+        v = np.asarray(v)
+        if v.shape[-1:] != (self.n_state,):
+            raise ValueError(f"v: expected shape (..., {self.n_state}), got {v.shape}")
+        if not np.iscomplexobj(v):
+            v = v.astype(float, copy=False)
+        return v.reshape(-1, self.n_state), v.shape[:-1]
+
+    def _base_t(self, VT: NDArray) -> NDArray:
+        """Base quantities of ``_kernel_terms`` (rows) for a transposed batch VT (n, B): (14, B)."""
+        N2 = 2 * self.n_modes
+        xT = self._linT @ VT
+        d = VT[-1] - VT[-2]
+        c = np.cos(d)
+        xT[_C] = c
+        xT[_S] = np.sin(d)
+        aM = self._Mblk @ VT[N2 : 2 * N2]
+        X = VT[: 2 * N2].reshape(2, N2, -1) * aM[None]
+        xT[_QD1 : _QA2 + 1] = self._sum4T @ X.reshape(2 * N2, -1)
+        g1 = -c / (1.0 - self._sig * c * c)
+        xT[_G1] = g1
+        xT[_G2] = c * g1
+        return xT
+
+    def _gen_force(self, f: ArrayLike | None, shape: tuple[int, ...], B: int) -> NDArray:
+        """Generalized motor forces (B, 2) on (theta1, theta2): (tau1 - tau2, tau2), eqs. (3)-(4)."""
+        if f is None:
+            return np.zeros((B, 2))
+        f = np.asarray(f)
+        if f.shape[-1:] != (2,):
+            raise ValueError(f"f: expected shape (..., 2) or (2,), got {f.shape}")
+        return np.broadcast_to(f @ self._Qf, (*shape, 2)).reshape(B, 2)
+
+    def _external_force_t(self, xT: NDArray, external: External) -> NDArray:
+        """Generalized force (n_q, B) of transverse point forces [(link, position m, force N), ...]."""
+        r = np.zeros((self.n_q, xT.shape[1]), dtype=xT.dtype)
+        for link, pos, force in external:
+            r += self._jacobian_t(xT, link, pos) * force
+        return r
+
+    def _jacobian_t(self, xT: NDArray, link: int, pos: float) -> NDArray:
+        """(dr/dq)^T n_link at x = pos on link, transposed layout (n_q, B)."""
+        N = self.n_modes
+        J = np.zeros((self.n_q, xT.shape[1]), dtype=xT.dtype)
+        if link == 1:
+            # r = x e1 + u1(x) n1 (beam) or x e1 + u1(l1) n1 (tip unit): (dr/dq)^T n1 = [phi1(x), 0, x, 0].
+            J[:N] = self.modes[0].phi(min(pos, self.params.link_length1))[:, None]
+            J[2 * N] = pos
+        elif link == 2:
+            # r = O2 + x e2 + u2(x) n2: (dr/dq)^T n2 = [cos(th2 - th1) phi1(l1), phi2(x), L1 c + U1 s, x].
+            J[:N] = self._e1[:, None] * xT[_C]
+            J[N : 2 * N] = self.modes[1].phi(min(pos, self.params.link_length2))[:, None]
+            J[2 * N] = self.L1 * xT[_C] + xT[_U1] * xT[_S]
+            J[2 * N + 1] = pos
+        else:
+            raise ValueError(f"link: must be 1 or 2, got {link!r}")
+        return J
+
+    def _check_point(self, link: int, pos: float) -> None:
+        if link not in (1, 2) or isinstance(link, bool):
+            raise ValueError(f"link: must be 1 or 2, got {link!r}")
+        reach = self.L1 if link == 1 else self.L2
+        if not (math.isfinite(pos) and 0.0 < pos <= reach * (1 + 1e-12)):
+            raise ValueError(f"position: {pos!r} m is outside (0, {reach:.6g}] m of link {link}")
+
+    # ------------------------------------------------------------------ dynamics
+    def _rhs_t(self, VT: NDArray, QT: NDArray, external: External | None) -> NDArray:
+        """Right-hand side in transposed layout: VT (n, B) state columns, QT (2, B) motor forces on theta.
+
+        Block solve of M ddq = r: Maa(c)^-1 = D0^-1 + g1 R1 + g2 R2 (Woodbury, rank-2 c-coupling),
+        then the 2x2 Schur system of the joint accelerations; the Schur entries are kernel outputs.
+        """
+        N2 = 2 * self.n_modes
+        xT = self._base_t(VT)
+        out = self._kernel(xT)
+        # Modal generalized forces -h_a (eqs. 1-2 projected): w^2 M u - [e1 Pn0; s2f X1] - D du - K u.
+        aM = self._Mblk @ VT[N2 : 2 * N2]
+        r_a = aM * (self._rep @ out[_OW1 : _OW2 + 1]) - self._E2T @ out[_PN0 : _X1 + 1] - self._dkT @ VT
+        r_t = QT - out[_H1 : _H2 + 1]  # eqs. (3)-(4): Q f - h
+        if external:
+            rx = self._external_force_t(xT, external)
+            r_a = r_a + rx[:N2]
+            r_t = r_t + rx[N2:]
+        g = xT[_G1 : _G2 + 1]
+        P = self._Rst @ r_a  # [D0^-1; R1; R2] r_a
+        y = P[:N2] + (P[N2:].reshape(2, N2, -1) * g[:, None, :]).sum(axis=0)  # Maa^-1 r_a
+        Z = (self._Zc0 + self._Zc12 @ g).reshape(4, N2, -1)  # Maa^-1 [C10, C20, S, E]
+        Dr = (Z * r_a[None]).sum(axis=1)  # (4, B)
+        al = out[_AL1 : _AL2 + 1]
+        b = r_t - (Dr[0:2] + al * Dr[2:4])  # r_theta - M_theta,a Maa^-1 r_a
+        det = out[_A11] * out[_A22] - out[_A12] * out[_A21]
+        ddth = (out[_A22 : _A11 + 1].reshape(2, 2, -1) * b[None]).sum(axis=1) / det  # adj(S) b / det
+        kap = np.concatenate([ddth, al * ddth], axis=0)
+        dda = y - (Z * kap[:, None, :]).sum(axis=0)  # Maa^-1 (r_a - M_a,theta ddth)
+        return np.concatenate([dda, VT[:N2], ddth, VT[2 * N2 : 2 * N2 + 2]], axis=0)
+
+    def _prep(self, v: ArrayLike, f: ArrayLike | None) -> tuple[NDArray, NDArray, tuple[int, ...]]:
+        V, shape = self._flat(v)
+        B = V.shape[0]
+        return np.ascontiguousarray(V.T), np.ascontiguousarray(self._gen_force(f, shape, B).T), shape
+
+    def rhs(self, v: ArrayLike, f: ArrayLike | None = None, external: External | None = None) -> NDArray:
+        """Right-hand side dv/dt = F(v, f) of eq. (12) (no noise, no impulse), batched.
+
+        v : (..., n_state); f : torques (tau1, tau2) in N m, shape (..., 2) or (2,), None = 0.
+        external : optional transverse point forces [(link, position m, force N), ...]
+        (sustained contact). Complex input is supported (complex-step derivatives).
+        Returns (..., n_state).
+        """
+        VT, QT, shape = self._prep(v, f)
+        return np.ascontiguousarray(self._rhs_t(VT, QT, external).T).reshape(*shape, self.n_state)
+
+    def step(
+        self,
+        v: ArrayLike,
+        f: ArrayLike | None = None,
+        dt: float | None = None,
+        substeps: int = 1,
+        external: External | None = None,
+    ) -> NDArray:
+        """Advance v by dt (s, default model.dt) with torque f held constant (zero-order hold), batched.
+
+        Classical RK4 of the full nonlinear right-hand side (eqs. 15-17), in ``substeps``
+        equal sub-steps. Unlike eq. (17), which freezes A(v_f(k)) over the step, every stage
+        re-evaluates the nonlinear F, so this is proper fourth-order RK4.
+        """
+        h = (self.dt if dt is None else float(dt)) / int(substeps)
+        VT, QT, shape = self._prep(v, f)
+        F = self._rhs_t
+        for _ in range(int(substeps)):
+            k1 = F(VT, QT, external)
+            k2 = F(VT + (0.5 * h) * k1, QT, external)
+            k3 = F(VT + (0.5 * h) * k2, QT, external)
+            k4 = F(VT + h * k3, QT, external)
+            VT = VT + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+        return np.ascontiguousarray(VT.T).reshape(*shape, self.n_state)
+
+    def linearize(
+        self, v0: ArrayLike | None = None, f0: ArrayLike | None = None, discrete: bool = False
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Jacobians (A, B) of F at (v0, f0) (default zeros: the paper's A(0), B(0) of eq. 44).
+
+        Exact to rounding (complex-step derivative). discrete=True differentiates ``step``
+        (one RK4 step of model.dt) instead of the continuous right-hand side.
+        """
+        n = self.n_state
+        v0 = np.zeros(n) if v0 is None else np.asarray(v0, dtype=float).reshape(n)
+        f0 = np.zeros(2) if f0 is None else np.asarray(f0, dtype=float).reshape(2)
+        fn = self.step if discrete else self.rhs
+        hc = 1e-30
+        Vc = v0 + 1j * hc * np.eye(n)
+        A = (fn(Vc, f0).imag / hc).T
+        Fc = f0 + 1j * hc * np.eye(2)
+        Bm = (fn(np.broadcast_to(v0, (2, n)).astype(complex), Fc).imag / hc).T
+        return A, Bm
+
+    # ------------------------------------------------------------------ mechanics
+    def _dense(self, V: NDArray) -> tuple[NDArray, NDArray]:
+        """Reference mass matrix M (B, n_q, n_q) and h (B, n_q) for a flat batch (no fast path)."""
+        B = V.shape[0]
+        N, N2 = self.n_modes, 2 * self.n_modes
+        xT = self._base_t(np.ascontiguousarray(V.T))
+        Pn0, X1, h1, h2, M11, M12, M22, al1, al2 = _scalar_terms(list(xT), self._k)
+        Msym = np.outer(self._E, self._Sv) + np.outer(self._Sv, self._E)
+        M = np.zeros((B, self.n_q, self.n_q), dtype=V.dtype)
+        M[:, :N2, :N2] = self._D0 + xT[_C][:, None, None] * Msym  # modal block, eqs. (1)-(2)
+        col = self._C0 + np.stack([al1, al2], axis=1)[:, :, None] * self._SE
+        M[:, :N2, N2:] = col.transpose(0, 2, 1)
+        M[:, N2:, :N2] = col
+        M[:, N2, N2] = M11
+        M[:, N2, N2 + 1] = M[:, N2 + 1, N2] = M12
+        M[:, N2 + 1, N2 + 1] = M22
+        aM = V[:, N2 : 2 * N2] @ self._Mblk
+        wsq = np.repeat(xT[_W1 : _W2 + 1].T ** 2, N, axis=1)
+        h = np.zeros((B, self.n_q), dtype=V.dtype)
+        h[:, :N2] = -wsq * aM + np.stack([Pn0, X1], axis=1) @ self._E2T.T + V @ self._dkT.T
+        h[:, N2] = h1
+        h[:, N2 + 1] = h2
+        return M, h
+
+    def _rhs_dense(self, v: ArrayLike, f: ArrayLike | None = None) -> NDArray:
+        """Reference right-hand side by a dense solve of M ddq = Q f - h (for tests)."""
+        V, shape = self._flat(v)
+        B = V.shape[0]
+        N2 = 2 * self.n_modes
+        M, h = self._dense(V)
+        r = -h
+        r[:, N2:] += self._gen_force(f, shape, B)
+        ddq = np.linalg.solve(M, r[..., None])[..., 0]
+        dv = np.concatenate([ddq[:, :N2], V[:, :N2], ddq[:, N2:], V[:, 2 * N2 : 2 * N2 + 2]], axis=1)
+        return dv.reshape(*shape, self.n_state)
+
+    def split(self, v: ArrayLike) -> tuple[NDArray, NDArray]:
+        """Return (q, dq), each (..., n_q), from v (eq. 11 order -> (u1, u2, theta1, theta2))."""
+        v = np.asarray(v)
+        q = np.concatenate([v[..., self.idx_u], v[..., self.idx_theta]], axis=-1)
+        dq = np.concatenate([v[..., self.idx_du], v[..., self.idx_dtheta]], axis=-1)
+        return q, dq
+
+    def mass_matrix(self, v: ArrayLike) -> NDArray:
+        """Mass matrix M(q) (kg, kg m, kg m^2 blocks), (..., n_q, n_q); q = (u1, u2, theta1, theta2)."""
+        V, shape = self._flat(v)
+        return self._dense(V)[0].reshape(*shape, self.n_q, self.n_q)
+
+    def generalized_momentum(self, v: ArrayLike) -> NDArray:
+        """Generalized momentum p = M(q) dq, shape (..., n_q)."""
+        V, shape = self._flat(v)
+        M = self._dense(V)[0]
+        dq = self.split(V)[1]
+        return (M @ dq[..., None])[..., 0].reshape(*shape, self.n_q)
+
+    def kinetic_energy(self, v: ArrayLike) -> NDArray:
+        """Kinetic energy 1/2 dq^T M dq (J), shape (...)."""
+        V, shape = self._flat(v)
+        dq = self.split(V)[1]
+        M = self._dense(V)[0]
+        return 0.5 * np.einsum("bi,bij,bj->b", dq, M, dq).reshape(shape)
+
+    def strain_energy(self, v: ArrayLike) -> NDArray:
+        """Strain energy 1/2 sum_i EI_i int u_i''^2 dx = 1/2 u^T K u (J), shape (...)."""
+        V, shape = self._flat(v)
+        a = V[:, self.idx_u]
+        return 0.5 * np.einsum("bi,ij,bj->b", a, self._K, a).reshape(shape)
+
+    def energy(self, v: ArrayLike) -> NDArray:
+        """Total mechanical energy, kinetic + strain (J), shape (...). No gravity (horizontal plane)."""
+        return self.kinetic_energy(v) + self.strain_energy(v)
+
+    def power_of_torques(self, v: ArrayLike, f: ArrayLike) -> NDArray:
+        """Power of the motors (W): tau1 dth1 + tau2 (dth2 - dth1), shape (...)."""
+        v = np.asarray(v, dtype=float)
+        f = np.asarray(f, dtype=float)
+        w = v[..., self.idx_dtheta]
+        return f[..., 0] * w[..., 0] + f[..., 1] * (w[..., 1] - w[..., 0])
+
+    def contact_jacobian(self, v: ArrayLike, link: int, x: float) -> NDArray:
+        """Generalized force (..., n_q) of a unit transverse force (along n_link) at x (m) on link 1 or 2.
+
+        x in (0, l_i + h_i]; beyond l_i the point is on the rigid tip unit (deflection u_i(l_i)).
+        """
+        self._check_point(link, x)
+        V, shape = self._flat(v)
+        J = self._jacobian_t(self._base_t(np.ascontiguousarray(V.T)), link, float(x))
+        return np.ascontiguousarray(J.T).reshape(*shape, self.n_q)
+
+    def apply_impulse(self, v: ArrayLike, link: int, x: float, s0: float) -> NDArray:
+        """State just after a transverse impulse s0 (N s) at x (m) on link (eqs. 1-2, 5).
+
+        The generalized momentum jumps by J^T s0: dq+ = dq + M^-1 J^T s0, q unchanged.
+        """
+        V, shape = self._flat(v)
+        self._check_point(link, x)
+        J = self._jacobian_t(self._base_t(np.ascontiguousarray(V.T)), link, float(x)).T
+        M = self._dense(V)[0]
+        ddq = np.linalg.solve(M, (J * float(s0))[..., None])[..., 0]
+        out = V.copy()
+        out[:, self.idx_du] += ddq[:, : 2 * self.n_modes]
+        out[:, self.idx_dtheta] += ddq[:, 2 * self.n_modes :]
+        return out.reshape(*shape, self.n_state)
+
+    # ------------------------------------------------------------------ outputs
+    def observe(self, v: ArrayLike) -> NDArray:
+        """Noise-free output y = C v of eq. (13), shape (..., 4)."""
+        return np.asarray(v) @ self._C.T
+
+    def tip_deflection(self, v: ArrayLike) -> NDArray:
+        """Beam-end deflections (u_1(l1), u_2(l2)) (m) of eq. (59), shape (..., 2)."""
+        v = np.asarray(v)
+        N = self.n_modes
+        u = v[..., self.idx_u]
+        return np.stack([u[..., :N] @ self._e1, u[..., N:] @ self._e2], axis=-1)
+
+    def tip_position(self, v: ArrayLike) -> NDArray:
+        """Tool-point position (X, Y) (m) of eqs. (57)-(58), shape (..., 2)."""
+        v = np.asarray(v)
+        d = self.tip_deflection(v)
+        t1, t2 = v[..., -2], v[..., -1]
+        c1, s1, c2, s2 = np.cos(t1), np.sin(t1), np.cos(t2), np.sin(t2)
+        X = self.L1 * c1 - d[..., 0] * s1 + self.L2 * c2 - d[..., 1] * s2  # eq. (57)
+        Y = self.L1 * s1 + d[..., 0] * c1 + self.L2 * s2 + d[..., 1] * c2  # eq. (58)
+        return np.stack([X, Y], axis=-1)
+
+    def state(
+        self,
+        theta: Sequence[float] = (0.0, 0.0),
+        dtheta: Sequence[float] = (0.0, 0.0),
+        u: ArrayLike | None = None,
+        du: ArrayLike | None = None,
+    ) -> NDArray[np.float64]:
+        """Build v in eq. (11) order from angles (rad), rates (rad/s), modal displacements u (m) and rates.
+
+        u, du : (u_11..u_1N, u_21..u_2N), length 2N or shape (2, N); None = 0.
+        """
+        N = self.n_modes
+        v = np.zeros(self.n_state)
+        for name, val, idx in (("u", u, self.idx_u), ("du", du, self.idx_du)):
+            if val is not None:
+                a = np.asarray(val, dtype=float).reshape(-1)
+                if a.size != 2 * N:
+                    raise ValueError(f"{name}: expected {2 * N} modal values, got {a.size}")
+                v[idx] = a
+        for name, val, idx in (("theta", theta, self.idx_theta), ("dtheta", dtheta, self.idx_dtheta)):
+            a = np.asarray(val, dtype=float).reshape(-1)
+            if a.size != 2:
+                raise ValueError(f"{name}: expected 2 values, got {a.size}")
+            v[idx] = a
+        return v
+
+    # ------------------------------------------------------------------ noise, frequencies
+    def process_noise_cov(self, dt: float | None = None) -> NDArray[np.float64]:
+        """Q_d = G W G^T dt with G = I, W = process_noise_intensity I (design.md), (n_state, n_state)."""
+        h = self.dt if dt is None else float(dt)
+        return self.params.process_noise_intensity * h * np.eye(self.n_state)
+
+    def observation_noise_cov(self) -> NDArray[np.float64]:
+        """V = observation_noise I_4 of eq. (13) with E = I, (4, 4)."""
+        return self.params.observation_noise * np.eye(4)
+
+    def natural_frequencies(self, locked_joints: bool = False) -> NDArray[np.float64]:
+        """Natural frequencies (Hz, ascending, 2N values) of the flexible modes linearised at theta = 0.
+
+        locked_joints=False: free joints (no torque); True: theta1, theta2 held fixed.
+        """
+        M = self.mass_matrix(np.zeros(self.n_state))
+        N2 = 2 * self.n_modes
+        if locked_joints:
+            lam = scipy.linalg.eigh(self._K, M[:N2, :N2], eigvals_only=True)
+        else:
+            K = np.zeros((self.n_q, self.n_q))
+            K[:N2, :N2] = self._K
+            lam = scipy.linalg.eigh(K, M, eigvals_only=True)[2:]  # drop the two rigid-body zeros
+        return np.sqrt(np.maximum(lam, 0.0)) / (2.0 * math.pi)
+
+    @functools.cached_property
+    def _max_eig(self) -> float:
+        lam = 0.0
+        for d in np.linspace(0.0, math.pi, 7):
+            A, _ = self.linearize(self.state(theta=(0.0, d)))
+            lam = max(lam, float(np.max(np.abs(np.linalg.eigvals(A)))))
+        return lam
+
+    def max_stable_dt(self) -> float:
+        """Largest stable RK4 step (s): |lambda| dt < 2.8 for the fastest mode.
+
+        The linearisation at rest is taken over theta2 - theta1 in [0, pi] and the largest |lambda| used.
+        """
+        return RK4_STABILITY / self._max_eig
+
+    def stable_substeps(self, dt: float | None = None) -> int:
+        """Smallest number of RK4 sub-steps of dt (s, default model.dt) that is stable."""
+        h = self.dt if dt is None else float(dt)
+        return max(1, math.ceil(h / self.max_stable_dt() - 1e-12))
