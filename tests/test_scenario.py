@@ -17,7 +17,7 @@ def test_shipped_scenarios_are_valid():
 
 def test_paper_collision_is_section_6_2():
     sc = load(resolve_scenario("paper_collision"))
-    assert sc["collision"] == {"link": 1, "position": 0.15, "time": 1.0, "impulse": 0.1}
+    assert sc["collision"] == {"link": 1, "position": 0.15, "time": 1.0, "impulse": 1.0}
     assert sc["detector"]["method"] == "paper" and sc["detector"]["threshold"] == 1e-7
     assert load(resolve_scenario("paper_tracking"))["collision"] is None
 

@@ -39,7 +39,7 @@ DEFAULTS: dict[str, Any] = {
     "noise": {"process": True, "observation": True},
     "parameters": {"plant": {}, "ukf": {}, "smc": {}, "recorder": {}},
 }
-COLLISION_KEYS = {"link": 1, "position": 0.15, "time": 1.0, "impulse": 0.1}
+COLLISION_KEYS = {"link": 1, "position": 0.15, "time": 1.0, "impulse": 1.0}
 MODES = ("lockstep", "realtime")
 METHODS = ("paper", "nis")
 
