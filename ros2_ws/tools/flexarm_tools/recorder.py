@@ -1,0 +1,302 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
+"""Recorder node: every contract topic, serialized, into a rosbag2 MCAP bag directory.
+
+Usage::
+
+    python -m flexarm_tools.recorder --out DIR [--namespace /flexarm] [--topics T ...]
+        [--chunk-size BYTES] [--flush-interval S] [--log-time stamp|receive] [--depth N]
+        [--duration S] [--ready-file PATH] [--ros-args ...]
+
+Subscriptions are raw (``raw=True``): messages are never deserialized. They are created
+at start, before any publisher exists, for every topic of the contract of
+``docs/design.md`` (``/clock`` included) or for ``--topics`` (contract keys, names
+relative to the namespace, absolute names, or ``NAME:pkg/msg/Type``; a name with no known
+type is subscribed once it appears in the ROS graph).
+
+Times: MCAP ``log_time`` is the message's own sample time when its type starts with a
+``std_msgs/Header`` (header stamp) or a ``builtin_interfaces/Time`` (``/clock``), read from
+the CDR bytes, so that a lockstep run gives the same bag every time; ``publish_time`` is
+the receive time (system clock, ns). ``--log-time receive`` uses the receive time for both
+(what ``ros2 bag record`` does). Messages of types without a stamp use the receive time.
+
+Readiness: after the subscriptions exist the node logs ``recording N topics: ...`` and
+writes ``--ready-file`` (JSON: pid, bag, topics). A launcher may also wait until
+``count_subscribers(topic)`` is >= 1 for the topics it cares about.
+
+Ending: SIGINT or SIGTERM (or ``--duration`` seconds) finishes the bag: last chunk,
+``rosbag2`` metadata record, summary, footer, ``metadata.yaml``. After SIGKILL the bag
+holds every flushed chunk; ``flexarm_tools.bag.recover(DIR)`` rewrites it complete.
+
+Executor: rclpy's ``SingleThreadedExecutor``; rclpy 9.1.2's ``EventsExecutor`` fails on raw
+subscriptions (``SystemError`` with message info, a busy hang without). Each callback
+drains its subscription's queue (``take_message``) so a burst costs one executor wake.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from importlib import import_module
+from pathlib import Path
+from typing import Any
+
+from . import msgdefs
+from .bagwriter import BagWriter
+from .contract import CLOCK_TOPIC, CONTRACT_TYPES, DEFAULT_NAMESPACE, contract_topics, join_topic
+
+#: Messages one callback takes from its subscription's queue at most (fairness between topics).
+DRAIN_MAX = 2000
+
+
+@dataclass
+class RecorderConfig:
+    """Settings of a recording (see the module docstring for their meaning)."""
+
+    out: Path
+    namespace: str = DEFAULT_NAMESPACE
+    topics: dict[str, str | None] = field(default_factory=dict)
+    chunk_size: int = 32 * 1024
+    flush_interval: float = 0.5
+    log_time: str = "stamp"
+    depth: int = 1000
+    duration: float | None = None
+    ready_file: Path | None = None
+
+
+def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
+    """Split ``argv`` into (own arguments, ROS arguments from ``--ros-args`` on)."""
+    argv = list(argv)
+    if "--ros-args" in argv:
+        i = argv.index("--ros-args")
+        return argv[:i], argv[i:]
+    return argv, []
+
+
+def resolve_topics(namespace: str, entries: Sequence[str] | None) -> dict[str, str | None]:
+    """Return ``{absolute topic: type or None}`` for ``--topics`` entries (None: all of the contract).
+
+    An entry is a contract key (``strain``), a name relative to ``namespace`` or absolute,
+    optionally followed by ``:pkg/msg/Type``. Contract topics get their contract type.
+    """
+    names = _contract_names()
+    known = contract_topics(namespace, names)
+    if not entries:
+        return dict(known)
+    out: dict[str, str | None] = {}
+    for entry in entries:
+        name, _, typ = entry.partition(":")
+        if name in CONTRACT_TYPES:
+            name = names.get(name, name)
+        topic = join_topic(namespace, name) if name != "clock" else CLOCK_TOPIC
+        out[topic] = msgdefs.normalize_type(typ) if typ else known.get(topic)
+    return out
+
+
+def _contract_names() -> dict[str, str]:
+    """Topic names of the contract from ``flexarm_sim.ros_common.TOPICS`` (keys if unavailable)."""
+    try:
+        from flexarm_sim.ros_common import TOPICS
+
+        return dict(TOPICS)
+    except ImportError:
+        return {k: k for k in CONTRACT_TYPES}
+
+
+def parse_args(argv: Sequence[str] | None = None) -> tuple[RecorderConfig, list[str]]:
+    """Parse the command line; returns the config and the ROS arguments."""
+    own, ros = split_ros_args(sys.argv[1:] if argv is None else argv)
+    p = argparse.ArgumentParser(
+        prog="flexarm record", description="Record the flexarm topics to an MCAP bag."
+    )
+    p.add_argument("--out", "-o", required=True, type=Path, help="bag directory to create (must not exist)")
+    p.add_argument("--namespace", default=DEFAULT_NAMESPACE, help="graph namespace (default /flexarm)")
+    p.add_argument("--topics", nargs="+", default=None, help="topics to record (default: the whole contract)")
+    p.add_argument("--chunk-size", type=int, default=32 * 1024, help="bytes per MCAP chunk (default 32768)")
+    p.add_argument("--flush-interval", type=float, default=0.5, help="flush a partial chunk after S seconds")
+    p.add_argument("--log-time", choices=("stamp", "receive"), default="stamp", help="what log_time is")
+    p.add_argument("--depth", type=int, default=1000, help="subscription queue depth (default 1000)")
+    p.add_argument("--duration", type=float, default=None, help="stop after S seconds (wall clock)")
+    p.add_argument("--ready-file", type=Path, default=None, help="write this JSON file once subscribed")
+    a = p.parse_args(own)
+    cfg = RecorderConfig(
+        out=a.out,
+        namespace=a.namespace,
+        topics=resolve_topics(a.namespace, a.topics),
+        chunk_size=a.chunk_size,
+        flush_interval=a.flush_interval,
+        log_time=a.log_time,
+        depth=a.depth,
+        duration=a.duration,
+        ready_file=a.ready_file,
+    )
+    return cfg, ros
+
+
+def message_class(msgtype: str) -> Any:
+    """Import the rclpy message class of ``pkg/msg/Type``."""
+    pkg, name = msgdefs.split_type(msgtype)
+    return getattr(import_module(f"{pkg}.msg"), name)
+
+
+def make_recorder_node(cfg: RecorderConfig) -> Any:
+    """Create the recorder node (rclpy must be initialised)."""
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    known_reliable = set(contract_topics(cfg.namespace, _contract_names())) - {CLOCK_TOPIC}
+
+    class RecorderNode(Node):
+        """Raw subscriptions feeding a :class:`~flexarm_tools.bagwriter.BagWriter`."""
+
+        def __init__(self) -> None:
+            super().__init__("flexarm_recorder")
+            self.cfg = cfg
+            self.exit_code = 0
+            self.writer = BagWriter(
+                cfg.out,
+                chunk_size=cfg.chunk_size,
+                flush_interval=cfg.flush_interval,
+                custom_data={"flexarm.namespace": cfg.namespace, "flexarm.log_time_mode": cfg.log_time},
+            )
+            self._subs: dict[str, Any] = {}
+            self._stamped: dict[str, bool] = {}
+            self._types: dict[str, str] = {}
+            self._pending: dict[str, None] = {}
+            self.received = 0
+            for topic, typ in cfg.topics.items():
+                if typ is None:
+                    self._pending[topic] = None
+                else:
+                    self._subscribe(topic, typ)
+            self.create_timer(max(0.05, cfg.flush_interval / 2), self.writer.maybe_flush)
+            if self._pending:
+                self.create_timer(0.5, self._discover)
+            if cfg.duration is not None:
+                self._stop_timer = self.create_timer(cfg.duration, self._stop)
+            names = ", ".join(sorted(self._subs))
+            self.get_logger().info(f"recording {len(self._subs)} topics to {cfg.out}: {names}")
+            if self._pending:
+                self.get_logger().info(f"waiting for the type of: {', '.join(sorted(self._pending))}")
+            if cfg.ready_file is not None:
+                tmp = cfg.ready_file.with_name(cfg.ready_file.name + ".tmp")
+                tmp.write_text(
+                    json.dumps({"pid": os.getpid(), "bag": str(cfg.out), "topics": sorted(self._subs)}),
+                    encoding="utf-8",
+                )
+                os.replace(tmp, cfg.ready_file)
+
+        def _qos(self, topic: str) -> QoSProfile:
+            """Return the subscription QoS of ``topic`` (keep last ``depth``, volatile).
+
+            Reliable for the contract data topics; best effort for /clock (rclpy's ClockQoS
+            publishes best effort, and a best-effort reader matches both) and for other
+            topics whose publishers are not all reliable.
+            """
+            if topic == CLOCK_TOPIC:
+                best_effort = True
+            elif topic in known_reliable:
+                best_effort = False
+            else:
+                infos = self.get_publishers_info_by_topic(topic)
+                best_effort = any(i.qos_profile.reliability != ReliabilityPolicy.RELIABLE for i in infos)
+            return QoSProfile(
+                history=HistoryPolicy.KEEP_LAST,
+                depth=cfg.depth,
+                reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
+                durability=DurabilityPolicy.VOLATILE,
+            )
+
+        def _subscribe(self, topic: str, typ: str) -> None:
+            cls = message_class(typ)
+            self._stamped[topic] = cfg.log_time == "stamp" and msgdefs.stamp_kind(typ) is not None
+            msgdefs.full_definition(typ)  # a missing definition fails now, not at the first message
+            self._types[topic] = typ
+
+            def callback(data: bytes, info: dict[str, Any], topic: str = topic) -> None:
+                self._record(topic, data, info)
+                sub = self._subs[topic]
+                for _ in range(DRAIN_MAX):
+                    try:
+                        with sub.handle:
+                            taken = sub.handle.take_message(sub.msg_type, True)
+                    except Exception:  # noqa: BLE001 (context shut down while draining)
+                        return
+                    if taken is None:
+                        return
+                    self._record(topic, taken[0], taken[1])
+
+            self._subs[topic] = self.create_subscription(cls, topic, callback, self._qos(topic), raw=True)
+
+        def _discover(self) -> None:
+            if not self._pending:
+                return
+            graph = dict(self.get_topic_names_and_types())
+            for topic in list(self._pending):
+                types = graph.get(topic)
+                if types:
+                    del self._pending[topic]
+                    self._subscribe(topic, msgdefs.normalize_type(types[0]))
+                    self.get_logger().info(f"recording {topic} ({types[0]})")
+
+        def _record(self, topic: str, data: bytes, info: dict[str, Any]) -> None:
+            recv = int(info.get("received_timestamp") or 0) or time.time_ns()
+            log_time = msgdefs.cdr_stamp_ns(data) if self._stamped[topic] else None
+            if log_time is None:
+                log_time = recv
+            if topic not in self.writer.topics:
+                self._add_topic(topic)
+            seq = info.get("publication_sequence_number") or 0
+            self.writer.write(topic, data, log_time, recv, seq)
+            self.received += 1
+
+        def _add_topic(self, topic: str) -> None:
+            try:
+                qos = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
+            except Exception:  # noqa: BLE001 (graph query after shutdown)
+                qos = []
+            self.writer.add_topic(topic, self._types[topic], offered_qos_profiles=qos)
+
+        def _stop(self) -> None:
+            self.get_logger().info(f"--duration {cfg.duration} s reached")
+            self._stop_timer.cancel()
+            import rclpy
+
+            rclpy.try_shutdown()
+
+        def close(self) -> None:
+            """Finish the bag (called by ``run_node`` on every exit path)."""
+            if self.writer.closed:
+                return
+            for topic in self._subs:
+                if topic not in self.writer.topics:
+                    self.writer.add_topic(topic, self._types[topic], offered_qos_profiles=[])
+            self.writer.close()
+            counts = ", ".join(f"{t}={i.message_count}" for t, i in sorted(self.writer.topics.items()))
+            print(
+                f"[flexarm_recorder] wrote {cfg.out}: {self.writer.message_count} messages ({counts})",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    return RecorderNode()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the recorder until SIGINT/SIGTERM (or ``--duration``); returns the exit code."""
+    cfg, ros_args = parse_args(argv)
+    if cfg.out.exists() and (not cfg.out.is_dir() or any(cfg.out.iterdir())):
+        print(f"flexarm record: {cfg.out} exists and is not empty", file=sys.stderr)
+        return 2
+    from flexarm_sim.ros_common import run_node
+
+    return run_node(lambda: make_recorder_node(cfg), args=["flexarm_recorder", *ros_args], executor="single")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
