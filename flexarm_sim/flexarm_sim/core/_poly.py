@@ -104,15 +104,28 @@ class PolyKernel:
                 else:
                     self.coef[pos[k], j] += v
         self.n_monomials = len(order)
+        self.n_vars = n_vars
+        # Evaluation plan over one buffer: level d rows = buf[start of level d-1 + prefix] * buf[var].
+        starts = np.cumsum([0] + [len(lv) for lv in levels])
+        self._plan = [
+            (p + int(starts[d]), v, int(starts[d + 1]), int(starts[d + 2]))
+            for d, (p, v) in enumerate(self._steps)
+        ]
         self._coef_t = np.ascontiguousarray(self.coef.T)
         self._const_col = self.const[:, None]
 
+    def buffer(self, batch: int, dtype: type = float) -> NDArray:
+        """Return an uninitialised (n_monomials, batch) work array; rows 0..n_vars-1 take the variables."""
+        return np.empty((self.n_monomials, batch), dtype=dtype)
+
+    def evaluate(self, buf: NDArray) -> NDArray:
+        """Fill the monomial rows of buf (variables already in rows 0..n_vars-1); return (n_out, B)."""
+        for iprev, ivar, lo, hi in self._plan:
+            np.multiply(buf.take(iprev, axis=0), buf.take(ivar, axis=0), out=buf[lo:hi])
+        return self._coef_t @ buf + self._const_col
+
     def __call__(self, x: NDArray) -> NDArray:
         """Return the polynomial values for variables in rows, x of shape (n_vars, B): (n_out, B)."""
-        cols = [x]
-        last = x
-        for prefix, var in self._steps:
-            last = last.take(prefix, axis=0) * x.take(var, axis=0)
-            cols.append(last)
-        mono = np.concatenate(cols, axis=0) if len(cols) > 1 else x
-        return self._coef_t @ mono + self._const_col
+        buf = self.buffer(x.shape[1], x.dtype)
+        buf[: self.n_vars] = x
+        return self.evaluate(buf)

@@ -200,8 +200,9 @@ class FlexArmModel:
         self._Rst = np.concatenate(R, axis=0)  # (3 * 2N, 2N)
         Cv = (self._C10, self._C20, self._Sv, self._E)
         k.gam = [[[float(cp @ Rm @ cq) for cq in Cv] for cp in Cv] for Rm in R]
-        self._Zc0 = np.concatenate([R[0] @ cv for cv in Cv])[:, None]
-        self._Zc12 = np.concatenate([np.stack([R[1] @ cv, R[2] @ cv], axis=1) for cv in Cv])
+        self._Cv = np.stack(Cv)  # (4, 2N)
+        self._phase = np.array([[0.0], [math.pi / 2]])
+        self._CvT = np.ascontiguousarray(self._Cv.T)
         self._SE = np.stack([self._Sv, self._E])  # (2, 2N): directions scaled by alpha1, alpha2
         self._C0 = np.stack([self._C10, self._C20])
         n = self.n_state
@@ -241,6 +242,16 @@ class FlexArmModel:
         """Observation matrix C of eq. (13), (4, n_state): y1, y2 piezo (eq. 6), y3, y4 = a theta (eq. 7)."""
         return self._C
 
+    @property
+    def K(self) -> NDArray[np.float64]:
+        """Modal stiffness blockdiag(EI_1 Psi_1, EI_2 Psi_2) (N/m), (2N, 2N), eq. (49)."""
+        return self._K.copy()
+
+    @property
+    def D(self) -> NDArray[np.float64]:
+        """Modal Kelvin-Voigt damping blockdiag(c_D I_1 Psi_1, c_D I_2 Psi_2) (N s/m), (2N, 2N)."""
+        return self._Dmp.copy()
+
     def _flat(self, v: ArrayLike) -> tuple[NDArray, tuple[int, ...]]:
         v = np.asarray(v)
         if v.shape[-1:] != (self.n_state,):
@@ -253,10 +264,8 @@ class FlexArmModel:
         """Base quantities of ``_kernel_terms`` (rows) for a transposed batch VT (n, B): (14, B)."""
         N2 = 2 * self.n_modes
         xT = self._linT @ VT
-        d = VT[-1] - VT[-2]
-        c = np.cos(d)
-        xT[_C] = c
-        xT[_S] = np.sin(d)
+        np.cos((VT[-1] - VT[-2]) - self._phase, out=xT[_C : _S + 1])  # cos, sin(th2 - th1)
+        c = xT[_C]
         aM = self._Mblk @ VT[N2 : 2 * N2]
         X = VT[: 2 * N2].reshape(2, N2, -1) * aM[None]
         xT[_QD1 : _QA2 + 1] = self._sum4T @ X.reshape(2 * N2, -1)
@@ -324,17 +333,20 @@ class FlexArmModel:
             rx = self._external_force_t(xT, external)
             r_a = r_a + rx[:N2]
             r_t = r_t + rx[N2:]
-        g = xT[_G1 : _G2 + 1]
+        g1, g2 = xT[_G1], xT[_G2]
         P = self._Rst @ r_a  # [D0^-1; R1; R2] r_a
-        y = P[:N2] + (P[N2:].reshape(2, N2, -1) * g[:, None, :]).sum(axis=0)  # Maa^-1 r_a
-        Z = (self._Zc0 + self._Zc12 @ g).reshape(4, N2, -1)  # Maa^-1 [C10, C20, S, E]
-        Dr = (Z * r_a[None]).sum(axis=1)  # (4, B)
+        y = P[:N2] + g1 * P[N2 : 2 * N2] + g2 * P[2 * N2 :]  # Maa^-1 r_a
+        Dr = self._Cv @ y  # [C10, C20, S, E] . Maa^-1 r_a
         al = out[_AL1 : _AL2 + 1]
         b = r_t - (Dr[0:2] + al * Dr[2:4])  # r_theta - M_theta,a Maa^-1 r_a
-        det = out[_A11] * out[_A22] - out[_A12] * out[_A21]
-        ddth = (out[_A22 : _A11 + 1].reshape(2, 2, -1) * b[None]).sum(axis=1) / det  # adj(S) b / det
+        a11, a12, a21, a22 = out[_A11], out[_A12], out[_A21], out[_A22]
+        idet = 1.0 / (a11 * a22 - a12 * a21)
+        ddth = np.empty_like(b)
+        ddth[0] = (a22 * b[0] + a12 * b[1]) * idet  # adj(S) b / det(S)
+        ddth[1] = (a21 * b[0] + a11 * b[1]) * idet
         kap = np.concatenate([ddth, al * ddth], axis=0)
-        dda = y - (Z * kap[:, None, :]).sum(axis=0)  # Maa^-1 (r_a - M_a,theta ddth)
+        P = self._Rst @ (r_a - self._CvT @ kap)  # Maa^-1 (r_a - M_a,theta ddth)
+        dda = P[:N2] + g1 * P[N2 : 2 * N2] + g2 * P[2 * N2 :]
         return np.concatenate([dda, VT[:N2], ddth, VT[2 * N2 : 2 * N2 + 2]], axis=0)
 
     def _prep(self, v: ArrayLike, f: ArrayLike | None) -> tuple[NDArray, NDArray, tuple[int, ...]]:
