@@ -33,6 +33,7 @@
     nis_false_alarm_probability: 2.777777777777778e-07   # per sample; 1/3.6e6 = one per hour at 1 kHz -> 36.09
     nis_threshold: 0.0            # > 0 overrides the chi-square(4) quantile of the probability above
     rearm_time: 0.2               # s: a latched detector re-arms after its statistic stayed below threshold this long
+    isolation: true               # GLR fit of link, position, impulse on each event (beyond the paper; ~ms per event)
 
     # --- robustness ---
     max_gap: 100                  # most missing sample intervals predicted across; a longer gap re-initialises

@@ -175,14 +175,26 @@ class UkfNode(Node):
             ev.method = mon.method
             ev.statistic = sel.statistic
             ev.threshold = sel.threshold
-            ev.link = CollisionEvent.LINK_UNKNOWN
-            ev.position = math.nan
-            ev.impulse = math.nan
-            ev.estimated_time = stamp
+            iso = est.isolation
+            if iso is None:
+                ev.link = CollisionEvent.LINK_UNKNOWN
+                ev.position = math.nan
+                ev.impulse = math.nan
+                ev.estimated_time = stamp
+            else:
+                ev.link = int(iso.link)
+                ev.position = float(iso.position)
+                ev.impulse = float(iso.impulse)
+                ev.estimated_time = ns_to_stamp(iso.onset)
             self.pub_col.publish(ev)
             self.get_logger().info(
                 f"collision detected at t = {est.t_ns * 1e-9:.3f} s by '{mon.method}' "
                 f"(statistic {sel.statistic:.4g} > {sel.threshold:.4g}; r = {r.r:.4g}, NIS = {r.nis:.4g})"
+                + (
+                    ""
+                    if iso is None
+                    else f"; isolated: link {iso.link}, x = {iso.position:.3f} m, s = {iso.impulse:.3g} N s"
+                )
             )
 
 

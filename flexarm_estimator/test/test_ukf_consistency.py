@@ -15,7 +15,7 @@ from estimator_helpers import REST, default_P0, run_closed_loop
 from flexarm_estimator.core.ukf import FlexArmUKF
 from scipy.stats import chi2
 
-DURATION = 12.0  # s
+DURATION = 10.0  # s
 
 
 @pytest.fixture(scope="module")

@@ -18,6 +18,7 @@ import yaml
 
 from .detectors import METHODS, CollisionMonitor, nis_threshold
 from .estimator import CollisionEstimator
+from .isolation import ImpactIsolator
 from .ukf import UPDATE_POINTS, FlexArmUKF
 
 #: The package's default parameter file (source tree; installed as share/flexarm_estimator/config).
@@ -95,6 +96,12 @@ def _integer(key: str, v: Any, minimum: int | None = None) -> int:
     return v
 
 
+def _boolean(key: str, v: Any) -> bool:
+    if not isinstance(v, bool):
+        raise ParameterError(key, f"expected true or false, got {v!r}")
+    return v
+
+
 def _choice(key: str, v: Any, choices: tuple[str, ...]) -> str:
     if v not in choices:
         raise ParameterError(key, f"expected one of {', '.join(choices)}, got {v!r}")
@@ -121,6 +128,7 @@ class UkfSettings:
     nis_false_alarm_probability: float
     nis_threshold: float
     rearm_time: float
+    isolation: bool
     max_gap: int
     log_throttle_period: float
 
@@ -190,6 +198,7 @@ def parse_settings(values: dict[str, Any]) -> UkfSettings:
         nis_false_alarm_probability=p_fa,
         nis_threshold=nis_thr,
         rearm_time=_positive("rearm_time", v["rearm_time"]),
+        isolation=_boolean("isolation", v["isolation"]),
         max_gap=_integer("max_gap", v["max_gap"], 1),
         log_throttle_period=_positive("log_throttle_period", v["log_throttle_period"]),
     )
@@ -260,7 +269,8 @@ def build_estimator(s: UkfSettings, model: Any = None) -> CollisionEstimator:
     )
     if s.nis_threshold > 0.0:
         monitor.nis.threshold = s.nis_threshold
-    return CollisionEstimator(ukf, monitor, max_gap=s.max_gap)
+    isolator = ImpactIsolator(model) if s.isolation else None
+    return CollisionEstimator(ukf, monitor, max_gap=s.max_gap, isolator=isolator)
 
 
 __all__ = [

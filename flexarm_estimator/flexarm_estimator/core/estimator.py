@@ -15,6 +15,7 @@ import numpy as np
 
 from .assembler import ReadySample
 from .detectors import CollisionMonitor, MonitorOutput
+from .isolation import ImpactIsolator, Isolation
 from .ukf import FlexArmUKF, UpdateResult
 
 
@@ -30,6 +31,7 @@ class Estimate:
     tip : estimated tip position (X, Y) of eqs. (57)-(58), m.
     step_time_us : wall time of predict + update + detectors, µs.
     restarted : the filter was re-initialised at this sample (first sample, reset, long gap, numerics).
+    isolation : link, position, impulse and onset of a collision event (None otherwise or when off).
 
     """
 
@@ -39,6 +41,7 @@ class Estimate:
     tip: np.ndarray
     step_time_us: float
     restarted: bool
+    isolation: Isolation | None = None
 
 
 class CollisionEstimator:
@@ -51,6 +54,7 @@ class CollisionEstimator:
     max_gap : longest run of sample intervals (without a measurement) the filter predicts
         across; a longer gap re-initialises the filter from v̂0, P0.
     deadline_s : a step slower than this counts as a deadline miss (default: the model's Δt).
+    isolator : optional GLR isolation run on each collision event (its time counts in the step).
 
     """
 
@@ -60,9 +64,11 @@ class CollisionEstimator:
         monitor: CollisionMonitor,
         max_gap: int = 100,
         deadline_s: float | None = None,
+        isolator: ImpactIsolator | None = None,
     ) -> None:
         self.ukf = ukf
         self.monitor = monitor
+        self.isolator = isolator
         self.max_gap = int(max_gap)
         self.deadline_us = 1e6 * float(ukf.model.dt if deadline_s is None else deadline_s)
         self.samples_processed = 0
@@ -80,6 +86,8 @@ class CollisionEstimator:
         """Re-initialise v̂, P (to v̂0, P0) and re-arm the detectors; the next sample is update-only."""
         self.ukf.reset()
         self.monitor.reset()
+        if self.isolator is not None:
+            self.isolator.reset()
 
     def _filter(self, sample: ReadySample) -> tuple[UpdateResult, bool]:
         ukf = self.ukf
@@ -109,6 +117,15 @@ class CollisionEstimator:
                 self.ukf.reset()
                 return None
         mon = self.monitor(result.r, result.nis)
+        iso = None
+        if self.isolator is not None:
+            if restarted or len(sample.torques) != 1:
+                self.isolator.reset()  # the signature recursion needs consecutive samples
+            else:
+                self.isolator.set_torque(sample.torques[0])
+            self.isolator.record(sample.t_ns, result)
+            if mon.event:
+                iso = self.isolator.isolate()
         dt_us = 1e-3 * (time.perf_counter_ns() - t0)
         self.samples_processed += 1
         if dt_us > self.step_time_max_us:
@@ -117,5 +134,11 @@ class CollisionEstimator:
             self.deadline_misses += 1
         tip = np.asarray(self.ukf.model.tip_position(result.x), dtype=float).reshape(-1)
         return Estimate(
-            t_ns=sample.t_ns, result=result, monitor=mon, tip=tip, step_time_us=dt_us, restarted=restarted
+            t_ns=sample.t_ns,
+            result=result,
+            monitor=mon,
+            tip=tip,
+            step_time_us=dt_us,
+            restarted=restarted,
+            isolation=iso,
         )

@@ -89,6 +89,7 @@ class UpdateResult:
     y_pred : predicted observation ŷ(k|k−1), eq. (28).
     innovation : ν = y(k) − ŷ(k|k−1).
     S : innovation covariance P_yy(k|k−1), eq. (29).
+    gain : Kalman gain K(k), eq. (33), shape (n, m).
     residual : the paper's μ(k) = y(k) − C v̂(k|k), eq. (34).
     r : the paper's collision detection function r(k) = μᵀμ, eq. (36).
     nis : normalised innovation squared νᵀ P_yy⁻¹ ν (χ²_m when collision-free).
@@ -103,6 +104,7 @@ class UpdateResult:
     y_pred: np.ndarray
     innovation: np.ndarray
     S: np.ndarray
+    gain: np.ndarray
     residual: np.ndarray
     r: float
     nis: float
@@ -345,6 +347,7 @@ class FlexArmUKF:
             y_pred=y_pred,
             innovation=nu,
             S=S,
+            gain=KT.T,
             residual=mu,
             r=float(mu @ mu),  # eq. (36)
             nis=nis,
