@@ -162,8 +162,9 @@ def bench_modes(N: int, K: int, K_stock: int) -> None:
     print(
         f"N = {N} (n = {n}, {2 * n + 1} sigma points), {len(t_ours)} steps ours, {len(t_stock)} steps stock"
     )
-    print(f"  ours  (batched):   median {med_o:8.1f} us   p99 {p99_o:8.1f} us")
-    print(f"  stock filterpy:    median {med_s:8.1f} us   p99 {p99_s:8.1f} us")
+    p10_o, p10_s = np.quantile(t_ours, 0.1), np.quantile(t_stock, 0.1)
+    print(f"  ours  (batched):   median {med_o:8.1f} us   p99 {p99_o:8.1f} us   (p10 {p10_o:.1f} us)")
+    print(f"  stock filterpy:    median {med_s:8.1f} us   p99 {p99_s:8.1f} us   (p10 {p10_s:.1f} us)")
     print(f"  speed-up (median): {med_s / med_o:6.1f} x")
     print(
         f"  identical results: max rel. diff v {dx.max():.2e}, P {dP.max():.2e} over {m} steps "

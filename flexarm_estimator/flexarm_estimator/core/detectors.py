@@ -51,7 +51,7 @@ def nis_threshold(false_alarm_probability: float, dof: int = 4) -> float:
     return float(chi2.isf(p, int(dof)))
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # not frozen: 4x cheaper to build, once per sample
 class Decision:
     """One detector's verdict for one sample.
 
@@ -107,7 +107,7 @@ class LatchedThreshold:
         return Decision(statistic=s, threshold=self.threshold, above=above, event=event)
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # not frozen: 4x cheaper to build, once per sample
 class MonitorOutput:
     """Both detectors' decisions for one sample and which one is selected."""
 

@@ -76,7 +76,7 @@ class FilterError(ValueError):
     """A bad argument of the filter (size, finiteness, κ)."""
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # not frozen: 4x cheaper to build, once per sample
 class UpdateResult:
     """What one measurement update (eqs. 27-33) produced at sample k.
 
