@@ -56,4 +56,4 @@ dt: 1.0e-3                  # Delta t, s: sample period (section 6)
 n_modes: 2                  # N: assumed modes per link, eq. (8) (section 6)
 
 # --- collision (eq. 5) ---
-collision_impulse: 0.1      # s_i0, N s: default impulse; the paper gives none (0.3 kg effective mass at 0.3 m/s, design.md)
+collision_impulse: 1.0      # s_i0, N s: default impulse; the paper gives none (design.md: 1 kg at 1 m/s; the paper's r(k) detector needs >~0.5 N s)

@@ -161,8 +161,9 @@ def test_accelerations_match_lagrange_reference(n):
 
 
 def test_fast_path_equals_dense_solve_and_batches():
-    for n in (1, 2, 4):
+    for n in (1, 2, 3, 4):  # N <= 3: modal kernel, N = 4: block kernel
         m = FlexArmModel(P0, n)
+        assert (m._mkernel is not None) == (n <= 3)
         V = random_states(m, 25, seed=n)
         f = np.random.default_rng(n).normal(size=(25, 2))
         a, b = m.rhs(V, f), m._rhs_dense(V, f)
@@ -172,6 +173,18 @@ def test_fast_path_equals_dense_solve_and_batches():
         np.testing.assert_allclose(m.rhs(V[3], f[3]), a[3], rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(m.rhs(V, (0.1, 0.2))[7], m.rhs(V[7], [0.1, 0.2]), rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(m.step(V, f)[4], m.step(V[4], f[4]), rtol=1e-12, atol=1e-14)
+        # A sustained point force adds M^-1 J^T F to the accelerations.
+        ext = [(2, 0.1, 1.5), (1, 0.32, -0.7)]
+        dq = np.linalg.solve(
+            m.mass_matrix(V),
+            (1.5 * m.contact_jacobian(V, 2, 0.1) - 0.7 * m.contact_jacobian(V, 1, 0.32))[..., None],
+        )[..., 0]
+        expect = b.copy()
+        expect[:, m.idx_du] += dq[:, : 2 * n]
+        expect[:, m.idx_dtheta] += dq[:, 2 * n :]
+        np.testing.assert_allclose(
+            m.rhs(V, f, external=ext), expect, rtol=1e-10, atol=1e-10 * np.abs(b).max()
+        )
 
 
 def rigid_textbook(m, th, dth):

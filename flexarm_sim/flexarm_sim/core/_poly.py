@@ -12,6 +12,7 @@ the per-call overhead of the right-hand side small for the UKF's 25 sigma points
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 
 import numpy as np
@@ -67,34 +68,61 @@ class Poly:
 
 
 class PolyKernel:
-    """Evaluate fixed polynomials of n_vars variables on a batch: out = coef^T monomials(x) + const."""
+    """Evaluate fixed polynomials of n_vars variables on a batch: out = coef^T monomials(x) + const.
+
+    Monomials live in the rows of one work buffer: rows 0..n_vars-1 hold the variables, and each
+    further row is the product of two earlier rows. A monomial of degree d is split into parts of
+    degrees ceil(d/2) and floor(d/2), so degree <= 2^L needs only L vectorised product steps.
+    """
 
     def __init__(self, polys: Sequence[Poly], n_vars: int) -> None:
         self.n_out = len(polys)
-        monos: set[Monomial] = set()
+        self.n_vars = n_vars
+        needed: set[Monomial] = set()
         for p in polys:
-            monos.update(k for k in p.terms if len(k) > 0)
-        # Close under prefixes so every degree-d monomial is (degree d-1 prefix) * (last variable).
-        closure = set(monos)
-        for m in monos:
-            for d in range(1, len(m)):
-                closure.add(m[:d])
-        closure.update((i,) for i in range(n_vars))
-        max_deg = max(len(m) for m in closure)
-        levels = [sorted(m for m in closure if len(m) == d) for d in range(1, max_deg + 1)]
-        levels[0] = [(i,) for i in range(n_vars)]  # level 1 is the variables themselves, in order
-        self._steps: list[tuple[NDArray[np.intp], NDArray[np.intp]]] = []
-        pos = {m: i for i, m in enumerate(levels[0])}
-        for d in range(1, max_deg):
-            prev = {m: i for i, m in enumerate(levels[d - 1])}
-            self._steps.append(
-                (
-                    np.array([prev[m[:-1]] for m in levels[d]], dtype=np.intp),
-                    np.array([m[-1] for m in levels[d]], dtype=np.intp),
-                )
-            )
-        order = [m for lv in levels for m in lv]
+            needed.update(k for k in p.terms if len(k) > 1)
+        variables = {(i,) for i in range(n_vars)}
+        closure = set(needed) | variables
+        split: dict[Monomial, tuple[Monomial, Monomial]] = {}
+        todo = sorted(needed, key=len)
+        while todo:
+            m = todo.pop()  # highest degree first
+            if m in split:
+                continue
+            d, h = len(m), (len(m) + 1) // 2
+            best: tuple[int, Monomial, Monomial] | None = None
+            for idx in itertools.combinations(range(d), h):
+                m1 = tuple(m[i] for i in idx)
+                m2 = tuple(m[i] for i in range(d) if i not in idx)
+                score = (m1 in closure) + (m2 in closure)
+                if best is None or score > best[0]:
+                    best = (score, m1, m2)
+                if score == 2:
+                    break
+            assert best is not None
+            split[m] = best[1:]
+            new = [q for q in best[1:] if q not in closure and len(q) > 1]
+            closure.update(best[1:])
+            if new:
+                todo.extend(new)
+                todo.sort(key=len)
+        # Rows: variables, then levels by degree range (1, 2], (2, 4], (4, 8], ...
+        order: list[Monomial] = [(i,) for i in range(n_vars)]
         pos = {m: i for i, m in enumerate(order)}
+        self._plan: list[tuple[NDArray[np.intp], NDArray[np.intp], int, int]] = []
+        max_deg = max((len(m) for m in closure), default=1)
+        lo_deg = 1
+        while lo_deg < max_deg:
+            hi_deg = 2 * lo_deg
+            level = sorted(m for m in closure if lo_deg < len(m) <= hi_deg)
+            start = len(order)
+            for m in level:
+                pos[m] = len(order)
+                order.append(m)
+            i1 = np.array([pos[split[m][0]] for m in level], dtype=np.intp)
+            i2 = np.array([pos[split[m][1]] for m in level], dtype=np.intp)
+            self._plan.append((i1, i2, start, len(order)))
+            lo_deg = hi_deg
         self.coef = np.zeros((len(order), self.n_out))
         self.const = np.zeros(self.n_out)
         for j, p in enumerate(polys):
@@ -104,15 +132,9 @@ class PolyKernel:
                 else:
                     self.coef[pos[k], j] += v
         self.n_monomials = len(order)
-        self.n_vars = n_vars
-        # Evaluation plan over one buffer: level d rows = buf[start of level d-1 + prefix] * buf[var].
-        starts = np.cumsum([0] + [len(lv) for lv in levels])
-        self._plan = [
-            (p + int(starts[d]), v, int(starts[d + 1]), int(starts[d + 2]))
-            for d, (p, v) in enumerate(self._steps)
-        ]
         self._coef_t = np.ascontiguousarray(self.coef.T)
         self._const_col = self.const[:, None]
+        self._has_const = bool(np.any(self.const != 0.0))
 
     def buffer(self, batch: int, dtype: type = float) -> NDArray:
         """Return an uninitialised (n_monomials, batch) work array; rows 0..n_vars-1 take the variables."""
@@ -120,9 +142,12 @@ class PolyKernel:
 
     def evaluate(self, buf: NDArray) -> NDArray:
         """Fill the monomial rows of buf (variables already in rows 0..n_vars-1); return (n_out, B)."""
-        for iprev, ivar, lo, hi in self._plan:
-            np.multiply(buf.take(iprev, axis=0), buf.take(ivar, axis=0), out=buf[lo:hi])
-        return self._coef_t @ buf + self._const_col
+        for i1, i2, lo, hi in self._plan:
+            np.multiply(buf.take(i1, axis=0), buf.take(i2, axis=0), out=buf[lo:hi])
+        out = self._coef_t @ buf
+        if self._has_const:
+            out += self._const_col
+        return out
 
     def __call__(self, x: NDArray) -> NDArray:
         """Return the polynomial values for variables in rows, x of shape (n_vars, B): (n_out, B)."""

@@ -54,10 +54,13 @@ RK4_STABILITY = 2.8
 # Indices of the scalar base quantities (rows of the base array).
 _C, _S, _U1, _DU1, _S2, _DS2, _W1, _W2, _QD1, _QD2, _QA1, _QA2, _G1, _G2 = range(14)
 _N_BASE = 14
-# Outputs of the compiled kernel (``_kernel_terms``).
-_PN0, _X1, _H1, _H2, _AL1, _AL2, _OW1, _OW2, _A22, _A12, _A21, _A11 = range(12)
+# Outputs of the compiled block kernel (``_kernel_terms``); adj(S) rows are (s22, -s12, s11).
+_PN0, _X1, _H1, _H2, _AL1, _AL2, _OW1, _OW2, _ADJ = range(9)
 
 External = Sequence[tuple[int, float, float]]
+#: Up to this N the modal coordinates are expanded into the kernel (fewer numpy calls per rhs);
+#: above it the monomial count makes the smaller block kernel faster.
+_MODAL_KERNEL_MAX_N = 3
 
 
 def _scalar_terms(x: Sequence, k: SimpleNamespace) -> tuple:
@@ -95,7 +98,7 @@ def _kernel_terms(x: Sequence, k: SimpleNamespace) -> list:
 
     S = M_tt - M_ta Maa^-1 M_at with Maa^-1 = D0^-1 + g1 R1 + g2 R2 and the columns of M_at
     col1 = C10 + al1 S, col2 = C20 + al2 E; k.gam[m][p][q] = C_p^T R_m C_q for C in (C10, C20, S, E).
-    Returns (Pn0, X1, h1, h2, al1, al2, w1^2, w2^2, adj(S) row-major = (s22, -s12, -s12, s11)).
+    Returns (Pn0, X1, h1, h2, al1, al2, w1^2, w2^2, s22, -s12, s11); the last three are adj(S).
     """
     Pn0, X1, h1, h2, M11, M12, M22, al1, al2 = _scalar_terms(x, k)
     w1, w2, g1, g2 = x[_W1], x[_W2], x[_G1], x[_G2]
@@ -114,7 +117,7 @@ def _kernel_terms(x: Sequence, k: SimpleNamespace) -> list:
     s11 = M11 - quad(0, 0)
     s12 = M12 - quad(0, 1)
     s22 = M22 - quad(1, 1)
-    return [Pn0, X1, h1, h2, al1, al2, w1 * w1, w2 * w2, s22, -s12, -s12, s11]
+    return [Pn0, X1, h1, h2, al1, al2, w1 * w1, w2 * w2, s22, -s12, s11]
 
 
 class FlexArmModel:
@@ -145,6 +148,7 @@ class FlexArmModel:
         self.idx_theta = slice(4 * N + 2, 4 * N + 4)
         self._build_constants()
         self._kernel = PolyKernel(_kernel_terms([Poly.var(i) for i in range(_N_BASE)], self._k), _N_BASE)
+        self._mkernel = self._modal_kernel() if N <= _MODAL_KERNEL_MAX_N else None
 
     # ------------------------------------------------------------------ constants
     def _build_constants(self) -> None:
@@ -236,6 +240,36 @@ class FlexArmModel:
         C.setflags(write=False)
         self._C = C
 
+    def _modal_kernel(self) -> PolyKernel:
+        """Kernel of (r_a, r_t, al1, al2, adj S) in the variables (du, u, dth, c, s, g1, g2, Qf)."""
+        N, N2, n = self.n_modes, 2 * self.n_modes, self.n_state
+        X = [Poly.var(i) for i in range(n + 4)]
+        du, u, (w1, w2) = X[:N2], X[N2 : 2 * N2], X[2 * N2 : 2 * N2 + 2]
+        c, s, g1, g2, t1, t2 = X[n - 2 :]
+
+        def dot(vec: NDArray, ps: list) -> Poly | float:
+            out: Poly | float = 0.0
+            for a, p in zip(vec, ps, strict=True):
+                if a != 0.0:
+                    out = out + float(a) * p
+            return out
+
+        aM = [dot(self._Mblk[i], u) for i in range(N2)]
+        qd = [sum((aM[i] * du[i] for i in r), 0.0) for r in (range(N), range(N, N2))]
+        qa = [sum((aM[i] * u[i] for i in r), 0.0) for r in (range(N), range(N, N2))]
+        x = [c, s, dot(self._e1, u[:N]), dot(self._e1, du[:N]), dot(self._s2f, u[N:]), dot(self._s2f, du[N:])]
+        x += [w1, w2, qd[0], qd[1], qa[0], qa[1], g1, g2]
+        Pn0, X1, h1, h2, al1, al2, ow1, ow2, a22, a12, a11 = _kernel_terms(x, self._k)
+        dk = self._dkT
+        r_a = [
+            aM[i] * (ow1 if i < N else ow2)
+            - float(self._E[i]) * Pn0
+            - float(self._Sv[i]) * X1
+            - dot(dk[i, : 2 * N2], du + u)
+            for i in range(N2)
+        ]
+        return PolyKernel([*r_a, t1 - h1, t2 - h2, al1, al2, a22, a12, a11], n + 4)
+
     # ------------------------------------------------------------------ helpers
     @property
     def C(self) -> NDArray[np.float64]:
@@ -316,12 +350,8 @@ class FlexArmModel:
             raise ValueError(f"position: {pos!r} m is outside (0, {reach:.6g}] m of link {link}")
 
     # ------------------------------------------------------------------ dynamics
-    def _rhs_t(self, VT: NDArray, QT: NDArray, external: External | None) -> NDArray:
-        """Right-hand side in transposed layout: VT (n, B) state columns, QT (2, B) motor forces on theta.
-
-        Block solve of M ddq = r: Maa(c)^-1 = D0^-1 + g1 R1 + g2 R2 (Woodbury, rank-2 c-coupling),
-        then the 2x2 Schur system of the joint accelerations; the Schur entries are kernel outputs.
-        """
+    def _forces_block(self, VT: NDArray, QT: NDArray) -> tuple[NDArray, ...]:
+        """Generalized forces r = Q f - h (eqs. 1-4) and the Schur data, block kernel (any N)."""
         N2 = 2 * self.n_modes
         xT = self._base_t(VT)
         out = self._kernel(xT)
@@ -329,25 +359,58 @@ class FlexArmModel:
         aM = self._Mblk @ VT[N2 : 2 * N2]
         r_a = aM * (self._rep @ out[_OW1 : _OW2 + 1]) - self._E2T @ out[_PN0 : _X1 + 1] - self._dkT @ VT
         r_t = QT - out[_H1 : _H2 + 1]  # eqs. (3)-(4): Q f - h
+        return r_a, r_t, out[_AL1 : _AL2 + 1], out[_ADJ : _ADJ + 3], xT[_G1], xT[_G2]
+
+    def _forces_modal(self, VT: NDArray, QT: NDArray) -> tuple[NDArray, ...]:
+        """As ``_forces_block`` with the modal coordinates expanded into the kernel (small N, fewer calls)."""
+        n, N2 = self.n_state, 2 * self.n_modes
+        ker = self._mkernel
+        buf = ker.buffer(VT.shape[1], VT.dtype)
+        buf[: n - 2] = VT[: n - 2]  # du, u, dtheta
+        ic = n - 2
+        np.cos((VT[-1] - VT[-2]) - self._phase, out=buf[ic : ic + 2])  # cos, sin(th2 - th1)
+        c = buf[ic]
+        t = c * c
+        t *= self._sig
+        t -= 1.0
+        np.divide(c, t, out=buf[ic + 2])  # g1 = -c / (1 - sig c^2)
+        np.multiply(buf[ic + 2], c, out=buf[ic + 3])  # g2 = c g1
+        buf[ic + 4 : ic + 6] = QT
+        out = ker.evaluate(buf)
+        return (
+            out[:N2],
+            out[N2 : N2 + 2],
+            out[N2 + 2 : N2 + 4],
+            out[N2 + 4 : N2 + 7],
+            buf[ic + 2],
+            buf[ic + 3],
+        )
+
+    def _rhs_t(
+        self, VT: NDArray, QT: NDArray, external: External | None, out: NDArray | None = None
+    ) -> NDArray:
+        """Right-hand side in transposed layout: VT (n, B) state columns, QT (2, B) motor forces on theta.
+
+        Block solve of M ddq = r: Maa(c)^-1 = D0^-1 + g1 R1 + g2 R2 (Woodbury, rank-2 c-coupling),
+        then the 2x2 Schur system S ddth = b of the joint accelerations (S, adj S from the kernel).
+        """
+        N2 = 2 * self.n_modes
+        forces = self._forces_modal if self._mkernel is not None else self._forces_block
+        r_a, r_t, al, A, g1, g2 = forces(VT, QT)
         if external:
-            rx = self._external_force_t(xT, external)
+            rx = self._external_force_t(self._base_t(VT), external)
             r_a = r_a + rx[:N2]
             r_t = r_t + rx[N2:]
-        g1, g2 = xT[_G1], xT[_G2]
         P = self._Rst @ r_a  # [D0^-1; R1; R2] r_a
         y = P[:N2] + g1 * P[N2 : 2 * N2] + g2 * P[2 * N2 :]  # Maa^-1 r_a
         Dr = self._Cv @ y  # [C10, C20, S, E] . Maa^-1 r_a
-        al = out[_AL1 : _AL2 + 1]
         b = r_t - (Dr[0:2] + al * Dr[2:4])  # r_theta - M_theta,a Maa^-1 r_a
-        a11, a12, a21, a22 = out[_A11], out[_A12], out[_A21], out[_A22]
-        idet = 1.0 / (a11 * a22 - a12 * a21)
-        ddth = np.empty_like(b)
-        ddth[0] = (a22 * b[0] + a12 * b[1]) * idet  # adj(S) b / det(S)
-        ddth[1] = (a21 * b[0] + a11 * b[1]) * idet
+        idet = 1.0 / (A[0] * A[2] - A[1] * A[1])
+        ddth = (A[0:2] * b[0] + A[1:3] * b[1]) * idet  # adj(S) b / det(S)
         kap = np.concatenate([ddth, al * ddth], axis=0)
         P = self._Rst @ (r_a - self._CvT @ kap)  # Maa^-1 (r_a - M_a,theta ddth)
         dda = P[:N2] + g1 * P[N2 : 2 * N2] + g2 * P[2 * N2 :]
-        return np.concatenate([dda, VT[:N2], ddth, VT[2 * N2 : 2 * N2 + 2]], axis=0)
+        return np.concatenate([dda, VT[:N2], ddth, VT[2 * N2 : 2 * N2 + 2]], axis=0, out=out)
 
     def _prep(self, v: ArrayLike, f: ArrayLike | None) -> tuple[NDArray, NDArray, tuple[int, ...]]:
         V, shape = self._flat(v)
@@ -382,12 +445,14 @@ class FlexArmModel:
         h = (self.dt if dt is None else float(dt)) / int(substeps)
         VT, QT, shape = self._prep(v, f)
         F = self._rhs_t
+        Kst = np.empty((4, *VT.shape), dtype=VT.dtype)  # the four stage derivatives
+        wts = np.array([h / 6.0, h / 3.0, h / 3.0, h / 6.0])
         for _ in range(int(substeps)):
-            k1 = F(VT, QT, external)
-            k2 = F(VT + (0.5 * h) * k1, QT, external)
-            k3 = F(VT + (0.5 * h) * k2, QT, external)
-            k4 = F(VT + h * k3, QT, external)
-            VT = VT + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+            F(VT, QT, external, Kst[0])
+            F(VT + (0.5 * h) * Kst[0], QT, external, Kst[1])
+            F(VT + (0.5 * h) * Kst[1], QT, external, Kst[2])
+            F(VT + h * Kst[2], QT, external, Kst[3])
+            VT = VT + (wts @ Kst.reshape(4, -1)).reshape(VT.shape)  # v + h/6 (k1 + 2 k2 + 2 k3 + k4)
         return np.ascontiguousarray(VT.T).reshape(*shape, self.n_state)
 
     def linearize(
