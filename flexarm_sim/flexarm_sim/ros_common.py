@@ -19,12 +19,17 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-#: QoS of every data topic of the contract: reliable, keep last 100, volatile.
+#: QoS of every data topic of the contract: reliable, keep last 100, transient local.
+#: Transient local closes the start-up race of discovery: a reader matched a moment
+#: after the writer published (e.g. the plant's command subscription seeing the smc's
+#: writer before the smc's writer sees it) still receives the writer's last samples,
+#: so sample k = 0 and its command are never lost in lockstep. Readers with volatile
+#: durability (e.g. other tools) stay compatible.
 DATA_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     history=HistoryPolicy.KEEP_LAST,
     depth=100,
-    durability=DurabilityPolicy.VOLATILE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
 #: Topic names of the contract, relative to the graph namespace (default ``/flexarm``).

@@ -93,6 +93,12 @@ def node_parameters(sc: Scenario, *, autostart: bool, min_subscribers: int) -> d
         "initial_theta1": float(d["initial_state"]["theta1"]),
         "initial_theta2": float(d["initial_state"]["theta2"]),
     }
+    if d["mode"] == "lockstep":
+        # In lockstep the whole graph waits for each node in turn; a wall-clock liveness
+        # watchdog of 20 ms would fire during any slow step and its zero-torque command,
+        # stamped for the next sample, would replace the real one. It stays armed, but
+        # longer than the plant's command timeout, so a dead node is still reported.
+        smc["watchdog_timeout"] = 5.0
     out = {"plant": plant, "ukf": ukf, "smc": smc}
     for node, over in d["parameters"].items():
         if node in out:
@@ -391,7 +397,14 @@ def run(args: argparse.Namespace) -> int:
         group.stop_all(order=["composed", "plant", "smc", "ukf", "recorder"])
         if mon is not None:
             mon.close()
-        shutil.rmtree(work, ignore_errors=True)
+        if (
+            log_dir.is_relative_to(work)
+            and group.dead()
+            and any(c.poll() not in (0, None) for c in group.children)
+        ):
+            print(f"flexarm launch: node logs kept in {log_dir}", file=sys.stderr)
+        else:
+            shutil.rmtree(work, ignore_errors=True)
 
 
 def _died(child: Any) -> int:
