@@ -174,7 +174,6 @@ class FlexArmModel:
         k.J_th2 = p.hub_inertia2 + p.tip_inertia2 + m2_2
         self._k = k
         self._e1, self._e2, self._s2f = e1, e2, s2f
-        self._M1f, self._M2f = M1f, M2f
         Z = np.zeros(N)
         self._E = np.concatenate([e1, Z])  # u1(l1) direction in the modal block
         self._Sv = np.concatenate([Z, s2f])  # int u2 dm direction
@@ -199,8 +198,6 @@ class FlexArmModel:
         adjG = np.array([[Gm[1, 1], -Gm[0, 1]], [-Gm[1, 0], Gm[0, 0]]])
         self._sig = -np.linalg.det(Gm)  # = sig_e sig_s (trace G = 0)
         R = (D0i, P @ Qm, P @ adjG @ Qm)
-        self._D0i = D0i
-        self._R12 = np.stack(R[1:]).reshape(2, -1)
         self._Rst = np.concatenate(R, axis=0)  # (3 * 2N, 2N)
         Cv = (self._C10, self._C20, self._Sv, self._E)
         k.gam = [[[float(cp @ Rm @ cq) for cq in Cv] for cp in Cv] for Rm in R]
@@ -414,8 +411,10 @@ class FlexArmModel:
 
     def _prep(self, v: ArrayLike, f: ArrayLike | None) -> tuple[NDArray, NDArray, tuple[int, ...]]:
         V, shape = self._flat(v)
-        B = V.shape[0]
-        return np.ascontiguousarray(V.T), np.ascontiguousarray(self._gen_force(f, shape, B).T), shape
+        Q = self._gen_force(f, shape, V.shape[0])
+        if np.iscomplexobj(Q) and not np.iscomplexobj(V):
+            V = V.astype(complex)
+        return np.ascontiguousarray(V.T), np.ascontiguousarray(Q.T, dtype=V.dtype), shape
 
     def rhs(self, v: ArrayLike, f: ArrayLike | None = None, external: External | None = None) -> NDArray:
         """Right-hand side dv/dt = F(v, f) of eq. (12) (no noise, no impulse), batched.
