@@ -38,7 +38,8 @@ fi
 # Rebuild only when a package source changed since the last successful build.
 src_hash="$(cd "$ROOT" && find flexarm_msgs flexarm_sim flexarm_estimator flexarm_controller \
   -type f \( -name '*.msg' -o -name '*.srv' -o -name 'CMakeLists.txt' -o -name 'package.xml' \
-  -o -name 'setup.py' -o -name 'setup.cfg' \) -print0 | sort -z | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)"
+  -o -name 'setup.py' -o -name 'setup.cfg' -o -path '*/config/*' -o -path '*/resource/*' \) \
+  -not -path '*/__pycache__/*' -print0 | sort -z | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)"
 if [ "$(cat "$WS/install/.flexarm-src" 2>/dev/null)" != "$src_hash" ]; then
   log "colcon build (symlink install: Python edits need no rebuild)"
   (
