@@ -28,6 +28,11 @@ Ending: SIGINT or SIGTERM (or ``--duration`` seconds) finishes the bag: last chu
 ``rosbag2`` metadata record, summary, footer, ``metadata.yaml``. After SIGKILL the bag
 holds every flushed chunk; ``flexarm_tools.bag.recover(DIR)`` rewrites it complete.
 
+QoS: reliable, keep last ``--depth`` (1000), volatile, for every topic (the contract's
+QoS; the plant publishes ``/clock`` with it too); a topic whose publisher turns out best
+effort is subscribed again best effort. Messages DDS reports lost are counted and written
+to the bag's ``custom_data`` (``flexarm.lost_messages``).
+
 Executor: rclpy's ``SingleThreadedExecutor``; rclpy 9.1.2's ``EventsExecutor`` fails on raw
 subscriptions (``SystemError`` with message info, a busy hang without). Each callback
 drains its subscription's queue (``take_message``) so a burst costs one executor wake.
@@ -146,10 +151,11 @@ def message_class(msgtype: str) -> Any:
 
 def make_recorder_node(cfg: RecorderConfig) -> Any:
     """Create the recorder node (rclpy must be initialised)."""
+    from rclpy.event_handler import SubscriptionEventCallbacks
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    known_reliable = set(contract_topics(cfg.namespace, _contract_names())) - {CLOCK_TOPIC}
+    known_reliable = set(contract_topics(cfg.namespace, _contract_names()))
 
     class RecorderNode(Node):
         """Raw subscriptions feeding a :class:`~flexarm_tools.bagwriter.BagWriter`."""
@@ -167,6 +173,9 @@ def make_recorder_node(cfg: RecorderConfig) -> Any:
             self._subs: dict[str, Any] = {}
             self._stamped: dict[str, bool] = {}
             self._types: dict[str, str] = {}
+            self._best_effort: dict[str, bool] = {}
+            self._resubscribe: set[str] = set()
+            self.lost: dict[str, int] = {}
             self._pending: dict[str, None] = {}
             self.received = 0
             for topic, typ in cfg.topics.items():
@@ -174,7 +183,7 @@ def make_recorder_node(cfg: RecorderConfig) -> Any:
                     self._pending[topic] = None
                 else:
                     self._subscribe(topic, typ)
-            self.create_timer(max(0.05, cfg.flush_interval / 2), self.writer.maybe_flush)
+            self.create_timer(max(0.05, min(0.25, cfg.flush_interval / 2)), self._housekeeping)
             if self._pending:
                 self.create_timer(0.5, self._discover)
             if cfg.duration is not None:
@@ -191,20 +200,7 @@ def make_recorder_node(cfg: RecorderConfig) -> Any:
                 )
                 os.replace(tmp, cfg.ready_file)
 
-        def _qos(self, topic: str) -> QoSProfile:
-            """Return the subscription QoS of ``topic`` (keep last ``depth``, volatile).
-
-            Reliable for the contract data topics; best effort for /clock (rclpy's ClockQoS
-            publishes best effort, and a best-effort reader matches both) and for other
-            topics whose publishers are not all reliable.
-            """
-            if topic == CLOCK_TOPIC:
-                best_effort = True
-            elif topic in known_reliable:
-                best_effort = False
-            else:
-                infos = self.get_publishers_info_by_topic(topic)
-                best_effort = any(i.qos_profile.reliability != ReliabilityPolicy.RELIABLE for i in infos)
+        def _qos(self, topic: str, best_effort: bool) -> QoSProfile:
             return QoSProfile(
                 history=HistoryPolicy.KEEP_LAST,
                 depth=cfg.depth,
@@ -212,11 +208,23 @@ def make_recorder_node(cfg: RecorderConfig) -> Any:
                 durability=DurabilityPolicy.VOLATILE,
             )
 
-        def _subscribe(self, topic: str, typ: str) -> None:
+        def _subscribe(self, topic: str, typ: str, best_effort: bool | None = None) -> None:
+            """Subscribe ``topic`` raw.
+
+            Reliable by default (the contract's QoS; the plant publishes /clock with it too),
+            best effort for a non-contract topic whose publishers are not all reliable. A
+            reliable subscription that meets a best-effort publisher (incompatible QoS event)
+            is made again best effort, so such a topic is still recorded.
+            """
             cls = message_class(typ)
             self._stamped[topic] = cfg.log_time == "stamp" and msgdefs.stamp_kind(typ) is not None
             msgdefs.full_definition(typ)  # a missing definition fails now, not at the first message
             self._types[topic] = typ
+            if best_effort is None:
+                best_effort = False
+                if topic not in known_reliable:
+                    infos = self.get_publishers_info_by_topic(topic)
+                    best_effort = any(i.qos_profile.reliability != ReliabilityPolicy.RELIABLE for i in infos)
 
             def callback(data: bytes, info: dict[str, Any], topic: str = topic) -> None:
                 self._record(topic, data, info)
@@ -231,7 +239,27 @@ def make_recorder_node(cfg: RecorderConfig) -> Any:
                         return
                     self._record(topic, taken[0], taken[1])
 
-            self._subs[topic] = self.create_subscription(cls, topic, callback, self._qos(topic), raw=True)
+            def incompatible(info: Any, topic: str = topic) -> None:
+                if not self._best_effort.get(topic):
+                    self._resubscribe.add(topic)
+
+            def lost(info: Any, topic: str = topic) -> None:
+                self.lost[topic] = int(getattr(info, "total_count", 0))
+
+            events = SubscriptionEventCallbacks(incompatible_qos=incompatible, message_lost=lost)
+            self._best_effort[topic] = best_effort
+            self._subs[topic] = self.create_subscription(
+                cls, topic, callback, self._qos(topic, best_effort), raw=True, event_callbacks=events
+            )
+
+        def _housekeeping(self) -> None:
+            """Timer: flush a partial chunk that is old enough; redo incompatible subscriptions."""
+            self.writer.maybe_flush()
+            for topic in list(self._resubscribe):
+                self._resubscribe.discard(topic)
+                self.get_logger().warning(f"{topic}: a publisher is best effort; subscribing best effort")
+                self.destroy_subscription(self._subs.pop(topic))
+                self._subscribe(topic, self._types[topic], best_effort=True)
 
         def _discover(self) -> None:
             if not self._pending:
@@ -276,6 +304,9 @@ def make_recorder_node(cfg: RecorderConfig) -> Any:
             for topic in self._subs:
                 if topic not in self.writer.topics:
                     self.writer.add_topic(topic, self._types[topic], offered_qos_profiles=[])
+            if any(self.lost.values()):
+                self.writer.custom_data["flexarm.lost_messages"] = json.dumps(self.lost, sort_keys=True)
+                print(f"[flexarm_recorder] WARNING: DDS reported lost messages: {self.lost}", file=sys.stderr)
             self.writer.close()
             counts = ", ".join(f"{t}={i.message_count}" for t, i in sorted(self.writer.topics.items()))
             print(

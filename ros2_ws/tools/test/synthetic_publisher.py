@@ -5,7 +5,9 @@
 Waits until every publisher has at least one subscription (so nothing is lost to
 discovery), publishes sample k = 0..N-1 every ``--period`` seconds (0: as fast as
 possible) and writes ``--log`` (JSON: topic counts, per-sample publish wall times) at the
-end. ``/clock`` is published best effort (like rclpy's ClockQoS); the data topics reliable.
+end. Every topic is reliable with a history of ``--depth`` (default 1000, so that DDS can
+always repair a loss on a loaded machine); ``--clock-best-effort`` publishes ``/clock``
+best effort instead.
 One CollisionEvent is published, at k = N // 2.
 """
 
@@ -126,11 +128,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--log", default=None)
     ap.add_argument("--started", default=None, help="file written when publishing starts")
     ap.add_argument("--wait-timeout", type=float, default=20.0)
+    ap.add_argument("--ack-timeout", type=float, default=5.0, help="s to wait for acks at the end")
+    ap.add_argument("--depth", type=int, default=1000)
+    ap.add_argument("--clock-best-effort", action="store_true")
     a = ap.parse_args(argv)
     rclpy.init()
     node = rclpy.create_node("synthetic_publisher")
-    data_qos = QoSProfile(depth=100)
-    clock_qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+    data_qos = QoSProfile(depth=a.depth)
+    clock_qos = (
+        QoSProfile(depth=a.depth, reliability=ReliabilityPolicy.BEST_EFFORT)
+        if a.clock_best_effort
+        else data_qos
+    )
     pubs = {}
     for key, cls in TYPES.items():
         name = key if key.startswith("/") else f"{a.namespace}/{key}"
@@ -156,13 +165,21 @@ def main(argv: list[str] | None = None) -> int:
             pubs[key].publish(msg)
             counts[key] += 1
         wall.append(time.time_ns())
+    t_pub = time.monotonic()
     for p in pubs.values():
-        p.wait_for_all_acked(rclpy.duration.Duration(seconds=5))
+        p.wait_for_all_acked(rclpy.duration.Duration(seconds=a.ack_timeout))
+    t_ack = time.monotonic()
     if a.log:
         with open(a.log, "w", encoding="utf-8") as f:
             json.dump({"counts": counts, "wall_ns": wall, "dt_ns": DT_NS}, f)
     node.destroy_node()
     rclpy.try_shutdown()
+    t_end = time.monotonic()
+    print(
+        f"synthetic_publisher: published {a.samples} samples in {t_pub - t0:.3f} s, "
+        f"acks {t_ack - t_pub:.3f} s, shutdown {t_end - t_ack:.3f} s",
+        file=sys.stderr,
+    )
     return 0
 
 
