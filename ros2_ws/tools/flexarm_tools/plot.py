@@ -288,7 +288,7 @@ def _f(x: float | None) -> float | None:
 
 
 def summarize(
-    run: RunData,
+    run: RunData | str | Path,
     *,
     line_d: float = PAPER_D,
     hold_settle_s: float = HOLD_SETTLE_S,
@@ -306,7 +306,11 @@ def summarize(
       detection to the end.
     * ``peak_torque_Nm``: max |τ1|, |τ2| of the torque commands (else the applied torque).
     * ``estimation_tip_error``: RMS / max of the estimated against the true tip (simulation).
+
+    ``run`` may also be a bag path (read with :func:`load_run`).
     """
+    if not isinstance(run, RunData):
+        run = load_run(run)
     origin = time_origin(run)
     source, t, tip = tip_series(run)
     ref_t, ref_xy = _sort(run.ref_t, run.ref_xy) if len(run.ref_t) else (run.ref_t, run.ref_xy)

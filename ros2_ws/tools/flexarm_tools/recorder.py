@@ -24,8 +24,10 @@ Readiness: after the subscriptions exist the node logs ``recording N topics: ...
 writes ``--ready-file`` (JSON: pid, bag, topics). A launcher may also wait until
 ``count_subscribers(topic)`` is >= 1 for the topics it cares about.
 
-Ending: SIGINT or SIGTERM (or ``--duration`` seconds) finishes the bag: last chunk,
-``rosbag2`` metadata record, summary, footer, ``metadata.yaml``. After SIGKILL the bag
+Ending: SIGINT or SIGTERM (or ``--duration`` seconds) finishes the bag: the recorder
+keeps taking the messages still in flight until none came for 0.2 s (2 s at most; a
+second signal stops at once), then writes the last chunk, the ``rosbag2`` metadata
+record, summary, footer and ``metadata.yaml``, and exits 0. After SIGKILL the bag
 holds every flushed chunk; ``flexarm_tools.bag.recover(DIR)`` rewrites it complete.
 
 QoS: reliable, keep last ``--depth`` (1000), volatile, for every topic (the contract's
@@ -43,6 +45,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -57,6 +60,11 @@ from .contract import CLOCK_TOPIC, CONTRACT_TYPES, DEFAULT_NAMESPACE, contract_t
 
 #: Messages one callback takes from its subscription's queue at most (fairness between topics).
 DRAIN_MAX = 2000
+#: After SIGINT/SIGTERM the recorder goes on taking messages until none came for
+#: STOP_QUIET_S, for STOP_GRACE_S at most (a second signal stops at once).
+STOP_QUIET_S = 0.2
+STOP_GRACE_S = 2.0
+STOP_POLL_S = 0.05
 
 
 @dataclass
@@ -183,11 +191,15 @@ def make_recorder_node(cfg: RecorderConfig) -> Any:
                     self._pending[topic] = None
                 else:
                     self._subscribe(topic, typ)
-            self.create_timer(max(0.05, min(0.25, cfg.flush_interval / 2)), self._housekeeping)
+            self.create_timer(STOP_POLL_S, self._housekeeping)
+            self._stop_requested: float | None = None
+            self._last_message = time.monotonic()
+            signal.signal(signal.SIGINT, self._on_signal)
+            signal.signal(signal.SIGTERM, self._on_signal)
             if self._pending:
                 self.create_timer(0.5, self._discover)
             if cfg.duration is not None:
-                self._stop_timer = self.create_timer(cfg.duration, self._stop)
+                self._stop_timer = self.create_timer(cfg.duration, self._duration_over)
             names = ", ".join(sorted(self._subs))
             self.get_logger().info(f"recording {len(self._subs)} topics to {cfg.out}: {names}")
             if self._pending:
@@ -253,13 +265,35 @@ def make_recorder_node(cfg: RecorderConfig) -> Any:
             )
 
         def _housekeeping(self) -> None:
-            """Timer: flush a partial chunk that is old enough; redo incompatible subscriptions."""
+            """Timer: stop when asked, flush an old partial chunk, redo incompatible subscriptions."""
+            if self._stop_requested is not None:
+                now = time.monotonic()
+                quiet = now - self._last_message >= STOP_QUIET_S
+                if quiet or now - self._stop_requested >= STOP_GRACE_S:
+                    import rclpy
+
+                    rclpy.try_shutdown()
+                    return
             self.writer.maybe_flush()
             for topic in list(self._resubscribe):
                 self._resubscribe.discard(topic)
                 self.get_logger().warning(f"{topic}: a publisher is best effort; subscribing best effort")
                 self.destroy_subscription(self._subs.pop(topic))
                 self._subscribe(topic, self._types[topic], best_effort=True)
+
+        def _on_signal(self, signum: int, _frame: Any) -> None:
+            """SIGINT/SIGTERM: keep taking what is in flight, then stop; a second signal stops now."""
+            if self._stop_requested is not None:
+                import rclpy
+
+                rclpy.try_shutdown()
+                return
+            self._stop_requested = time.monotonic()
+
+        def _duration_over(self) -> None:
+            self.get_logger().info(f"--duration {cfg.duration} s reached")
+            self._stop_timer.cancel()
+            self._stop_requested = time.monotonic()
 
         def _discover(self) -> None:
             if not self._pending:
@@ -282,6 +316,7 @@ def make_recorder_node(cfg: RecorderConfig) -> Any:
             seq = info.get("publication_sequence_number") or 0
             self.writer.write(topic, data, log_time, recv, seq)
             self.received += 1
+            self._last_message = time.monotonic()
 
         def _add_topic(self, topic: str) -> None:
             try:
@@ -289,13 +324,6 @@ def make_recorder_node(cfg: RecorderConfig) -> Any:
             except Exception:  # noqa: BLE001 (graph query after shutdown)
                 qos = []
             self.writer.add_topic(topic, self._types[topic], offered_qos_profiles=qos)
-
-        def _stop(self) -> None:
-            self.get_logger().info(f"--duration {cfg.duration} s reached")
-            self._stop_timer.cancel()
-            import rclpy
-
-            rclpy.try_shutdown()
 
         def close(self) -> None:
             """Finish the bag (called by ``run_node`` on every exit path)."""

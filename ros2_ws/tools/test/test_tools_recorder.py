@@ -14,9 +14,42 @@ import yaml
 from flexarm_tools import bag, msgdefs
 from tools_testlib import TEST_DIR
 
-pytestmark = pytest.mark.ros
-
 PUBLISHER = TEST_DIR / "synthetic_publisher.py"
+
+STRING_PUBLISHER = """
+import sys, time, rclpy
+from std_msgs.msg import String
+rclpy.init()
+node = rclpy.create_node("note_publisher")
+pub = node.create_publisher(String, "/flexarm/note", 100)
+end = time.monotonic() + 20
+while pub.get_subscription_count() < 1 and time.monotonic() < end:
+    time.sleep(0.02)
+time.sleep(0.2)
+for i in range(20):
+    pub.publish(String(data=f"note {i}"))
+pub.wait_for_all_acked(rclpy.duration.Duration(seconds=5))
+node.destroy_node()
+rclpy.try_shutdown()
+"""
+
+
+def test_resolve_topics_and_ros_args() -> None:
+    from flexarm_tools.recorder import resolve_topics, split_ros_args
+
+    everything = resolve_topics("/flexarm", None)
+    assert len(everything) == 9 and everything["/clock"] == "rosgraph_msgs/msg/Clock"
+    assert everything["/flexarm/potentiometer"] == "sensor_msgs/msg/JointState"
+    assert resolve_topics("/arm", ["strain", "clock", "/x/y:std_msgs/String", "z"]) == {
+        "/arm/strain": "flexarm_msgs/msg/Strain",
+        "/clock": "rosgraph_msgs/msg/Clock",
+        "/x/y": "std_msgs/msg/String",
+        "/arm/z": None,
+    }
+    assert split_ros_args(["--out", "b", "--ros-args", "-r", "__ns:=/a"]) == (
+        ["--out", "b"],
+        ["--ros-args", "-r", "__ns:=/a"],
+    )
 
 
 def _wait_file(path: Path, proc, timeout: float = 20.0) -> None:
@@ -33,6 +66,7 @@ def _start_recorder(procs, out: Path, ready: Path, *extra: str):
     return rec
 
 
+@pytest.mark.ros
 def test_sigint_finishes_bag_with_exact_counts(procs, tmp_path: Path) -> None:
     out, ready, log = tmp_path / "bag", tmp_path / "ready.json", tmp_path / "pub.json"
     rec = _start_recorder(procs, out, ready)
@@ -81,6 +115,7 @@ def test_sigint_finishes_bag_with_exact_counts(procs, tmp_path: Path) -> None:
         assert sum(1 for c, _, raw in r.messages() if store.deserialize_cdr(raw, c.msgtype)) == n
 
 
+@pytest.mark.ros
 def test_sigkill_leaves_recoverable_bag(procs, tmp_path: Path) -> None:
     out, ready = tmp_path / "bag", tmp_path / "ready.json"
     log, started = tmp_path / "pub.json", tmp_path / "started"
@@ -126,9 +161,10 @@ def test_sigkill_leaves_recoverable_bag(procs, tmp_path: Path) -> None:
         assert sum(1 for _ in r.messages()) == s.message_count
 
 
+@pytest.mark.ros
 def test_best_effort_clock_is_recorded(procs, tmp_path: Path) -> None:
     out, ready, log = tmp_path / "bag", tmp_path / "ready.json", tmp_path / "pub.json"
-    rec = _start_recorder(procs, out, ready)
+    rec = _start_recorder(procs, out, ready, "--log-time", "receive")
     pub = procs(PUBLISHER, "--samples", 200, "--period", 0.002, "--log", log, "--clock-best-effort")
     assert pub.wait(60) == 0, pub.output()
     time.sleep(0.3)
@@ -141,8 +177,25 @@ def test_best_effort_clock_is_recorded(procs, tmp_path: Path) -> None:
     assert 150 <= counts["/clock"] <= 200  # best effort: no repair of a loss
     qos = {t["name"]: t["offered_qos_profiles"] for t in d["topics"]}
     assert qos["/clock"][0]["reliability"] == "best_effort"
+    # --log-time receive: log time = publish time = receive time
+    assert all(m.log_time == m.publish_time > 10**18 for m in bag.read_messages(out))
 
 
+@pytest.mark.ros
+def test_untyped_topic_subscribed_when_discovered(procs, tmp_path: Path) -> None:
+    out, ready = tmp_path / "bag", tmp_path / "ready.json"
+    rec = _start_recorder(procs, out, ready, "--topics", "strain", "note")
+    assert "waiting for the type of: /flexarm/note" in rec.output()
+    pub = procs("-c", STRING_PUBLISHER)
+    assert pub.wait(60) == 0, pub.output()
+    rec.signal(signal.SIGINT)
+    assert rec.wait(15) == 0, rec.output()
+    assert "recording /flexarm/note (std_msgs/msg/String)" in rec.output()
+    notes = [(m.msgtype, msg.data) for m, msg in bag.read_decoded(out, ["/flexarm/note"])]
+    assert notes == [("std_msgs/msg/String", f"note {i}") for i in range(20)]
+
+
+@pytest.mark.ros
 def test_duration_stops_and_topic_selection(procs, tmp_path: Path) -> None:
     out, ready = tmp_path / "bag", tmp_path / "ready.json"
     rec = _start_recorder(
@@ -155,6 +208,7 @@ def test_duration_stops_and_topic_selection(procs, tmp_path: Path) -> None:
     assert sorted(t["name"] for t in d["topics"]) == ["/flexarm/potentiometer", "/flexarm/strain"]
 
 
+@pytest.mark.ros
 def test_refuses_existing_output(procs, tmp_path: Path) -> None:
     (tmp_path / "bag").mkdir()
     (tmp_path / "bag" / "x").write_text("x")
