@@ -49,7 +49,7 @@ services:
       - -p
       - collision_time:=1.0
       - -p
-      - collision_impulse:=0.1
+      - collision_impulse:=1.0
       - -p
       - command_timeout:=10.0
   ukf:

@@ -4,8 +4,9 @@
 
 ``ros2 run PKG EXE`` runs ``ament_index_python.get_package_prefix(PKG)/lib/PKG/EXE``;
 this test looks there for every console script the packages' ``setup.py`` declare
-(at least plant, ukf and smc), starts it, waits until its node is in the ROS graph,
-and checks that SIGINT and SIGTERM each end it with exit code 0 within 5 s.
+(at least plant, ukf and smc), starts it, waits until its node is in the ROS graph
+and the process is idle (constructed, spinning), and checks that SIGINT and SIGTERM
+each end it with exit code 0 within 5 s and without a traceback.
 """
 
 from __future__ import annotations
@@ -66,40 +67,68 @@ def test_executable_resolves_like_ros2_run(pkg: str, exe: str) -> None:
     assert (ROOT / pkg / pkg).is_dir()
 
 
-def _wait_for_foreign_node(node: Any, own: str, child: Any, timeout: float) -> list[tuple[str, str]]:
+def _wait_for_nodes(node: Any, namespaces: set[str], children: list[Any], timeout: float) -> set[str]:
+    """Wait until a node shows up in each of ``namespaces``; return the namespaces seen."""
     end = time.monotonic() + timeout
-    while time.monotonic() < end and child.proc.poll() is None:
-        others = [(n, ns) for n, ns in node.get_node_names_and_namespaces() if n != own]
-        if others:
-            return others
+    seen: set[str] = set()
+    while time.monotonic() < end and all(c.proc.poll() is None for c in children):
+        seen = {ns for _, ns in node.get_node_names_and_namespaces()} & namespaces
+        if seen == namespaces:
+            break
         time.sleep(0.05)
-    return []
+    return seen
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def _wait_idle(pid: int, timeout: float, window: float = 0.5, busy: float = 0.1) -> bool:
+    """Wait until process ``pid`` used less than ``busy`` of a CPU over ``window`` s (done constructing)."""
+    import psutil
+
+    proc = psutil.Process(pid)
+    end = time.monotonic() + timeout
+    last = sum(proc.cpu_times()[:2])
+    while time.monotonic() < end:
+        time.sleep(window)
+        now = sum(proc.cpu_times()[:2])
+        if now - last < busy * window:
+            return True
+        last = now
+    return False
+
+
 @pytest.mark.parametrize("pkg,exe", declared())
-def test_executable_starts_and_exits_0_on_signal(
-    pkg: str, exe: str, sig: int, spawn: Any, ros_context: Any
+def test_executable_starts_and_exits_0_on_sigint_and_sigterm(
+    pkg: str, exe: str, spawn: Any, ros_context: Any
 ) -> None:
+    """Two instances (own namespaces) start together; one gets SIGINT, the other SIGTERM."""
+    import uuid
+
     from rclpy.node import Node
 
     path = ros2_run_path(pkg, exe)
     assert path.is_file(), f"{path} missing"
-    watcher = Node("exe_watcher", context=ros_context)
+    tag = uuid.uuid4().hex[:6]
+    sigs = {f"/exe_{tag}_int": signal.SIGINT, f"/exe_{tag}_term": signal.SIGTERM}
+    watcher = Node("exe_watcher", namespace=f"/exe_{tag}_watch", context=ros_context)
     try:
-        child = spawn([str(path)])
-        others = _wait_for_foreign_node(watcher, "exe_watcher", child, timeout=20.0)
-        rc = child.proc.poll()
-        assert others, f"{pkg}/{exe} never appeared in the ROS graph (rc={rc}):\n{child.output()}"
-        assert child.proc.poll() is None, f"{pkg}/{exe} exited early:\n{child.output()}"
-        time.sleep(0.3)  # let it settle into its spin loop
+        children = {ns: spawn([str(path), "--ros-args", "-r", f"__ns:={ns}"]) for ns in sigs}
+        seen = _wait_for_nodes(watcher, set(sigs), list(children.values()), timeout=30.0)
+        for ns, child in children.items():
+            rc = child.proc.poll()
+            assert ns in seen, f"{pkg}/{exe} never appeared in the ROS graph (rc={rc}):\n{child.output()}"
+            assert rc is None, f"{pkg}/{exe} exited early ({rc}):\n{child.output()}"
+        # "Started": in the graph and idle in its spin loop (a node may compute for a while after
+        # its rcl node exists, e.g. a controller design).
+        for child in children.values():
+            assert _wait_idle(child.pid, 30.0), f"{pkg}/{exe} never went idle:\n{child.output()}"
         t0 = time.monotonic()
-        child.send(sig)
-        rc = child.wait(5.0)
-        took = time.monotonic() - t0
-        assert rc is not None, f"{pkg}/{exe} still running 5 s after {signal.Signals(sig).name}"
-        assert rc == 0, f"{pkg}/{exe} exited {rc} on {signal.Signals(sig).name}:\n{child.output()}"
-        assert "Traceback" not in child.output(), child.output()
-        assert took < 5.0
+        for ns, child in children.items():
+            child.send(sigs[ns])
+        for ns, child in children.items():
+            name = signal.Signals(sigs[ns]).name
+            rc = child.wait(max(0.1, 5.0 - (time.monotonic() - t0)))
+            out = child.output()
+            assert rc is not None, f"{pkg}/{exe} still running 5 s after {name}"
+            assert rc == 0, f"{pkg}/{exe} exited {rc} on {name}:\n{out}"
+            assert "Traceback" not in out, out
     finally:
         watcher.destroy_node()

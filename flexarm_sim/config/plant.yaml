@@ -22,7 +22,7 @@
     collision_link: 0         # i: 0 (none), 1 or 2
     collision_position: 0.15  # x_ci, m from the link's hub, in (0, L_i]
     collision_time: 1.0       # t_c, s (applied in the step (t_k, t_k+1] that contains it; 0 = the first step)
-    collision_impulse: 0.1    # s_i0, N s
+    collision_impulse: 1.0    # s_i0, N s (design.md default: 1 kg at 1 m/s)
     # optional sustained contact: transverse force on [contact_start, contact_end) (0 = none)
     contact_link: 0
     contact_position: 0.15    # m from the link's hub, in (0, L_i]
@@ -30,7 +30,7 @@
     contact_end: 1.2          # s
     contact_force: 2.0        # N
     command_timeout: 2.0      # s (lockstep): no torque_command for t_k in this time -> error, exit 3
-    autostart: true           # true: start once torque_command has a publisher and strain/potentiometer
+    autostart: true           # true: start once torque_command has a publisher and strain has
                               # min_subscribers subscribers; false: wait for the plant/start service
     min_subscribers: 1
     substeps: 1               # RK4 sub-steps per sample period

@@ -90,7 +90,7 @@ DEFAULTS: dict[str, Any] = {
     "collision_link": 0,
     "collision_position": 0.15,
     "collision_time": 1.0,
-    "collision_impulse": 0.1,
+    "collision_impulse": 1.0,
     "contact_link": 0,
     "contact_position": 0.15,
     "contact_start": 1.0,
@@ -413,7 +413,6 @@ class PlantNode(Node):
         return (
             self._sub_cmd.get_publisher_count() >= 1
             and self._pub_strain.get_subscription_count() >= self.cfg.min_subscribers
-            and self._pub_joint.get_subscription_count() >= self.cfg.min_subscribers
         )
 
     def _on_start(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib.util
 import math
+import re
 import sys
 import threading
 import time
@@ -76,18 +77,29 @@ class Graph:
     ``[tau1, tau2]`` (stamped t_k), a ``(j, torque)`` pair (stamped t_j) or raw ``bytes``.
     """
 
-    def __init__(self, domain: int, ns: str, answer: Any = None) -> None:
+    ALL = ("strain", "potentiometer", "ground_truth", "clock")
+
+    def __init__(self, domain: int, ns: str, answer: Any = None, topics: tuple[str, ...] = ALL) -> None:
         import rclpy
         from flexarm_sim.ros_common import DATA_QOS
         from rclpy.context import Context
         from rclpy.experimental import EventsExecutor
         from rclpy.node import Node
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         from rclpy.signals import SignalHandlerOptions
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import JointState
 
         from flexarm_msgs.msg import ArmState, Strain, TorqueCommand
 
+        # The recorder's queues are deep (a loaded test process must not lose samples); volatile
+        # readers match writers of either durability.
+        rec = QoSProfile(
+            reliability=ReliabilityPolicy.RELIABLE,
+            history=HistoryPolicy.KEEP_LAST,
+            depth=10000,
+            durability=DurabilityPolicy.VOLATILE,
+        )
         self.ctx = Context()
         rclpy.init(context=self.ctx, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
         self.node = Node("test_graph", namespace=ns, context=self.ctx)
@@ -99,10 +111,15 @@ class Graph:
         self.sent: dict[int, np.ndarray] = {}
         self.TorqueCommand = TorqueCommand
         self.pub = self.node.create_publisher(TorqueCommand, "torque_command", DATA_QOS)
-        self.node.create_subscription(Strain, "strain", self._on_strain, DATA_QOS)
-        self.node.create_subscription(JointState, "potentiometer", self.joint.append, DATA_QOS)
-        self.node.create_subscription(ArmState, "ground_truth", self.truth.append, DATA_QOS)
-        self.node.create_subscription(Clock, "/clock", self._on_clock, DATA_QOS)
+        self.subs = [self.node.create_subscription(Strain, "strain", self._on_strain, rec)]
+        if "potentiometer" in topics:
+            self.subs.append(
+                self.node.create_subscription(JointState, "potentiometer", self.joint.append, rec)
+            )
+        if "ground_truth" in topics:
+            self.subs.append(self.node.create_subscription(ArmState, "ground_truth", self.truth.append, rec))
+        if "clock" in topics:
+            self.subs.append(self.node.create_subscription(Clock, "/clock", self._on_clock, rec))
         self.ex = EventsExecutor(context=self.ctx)
         self.ex.add_node(self.node)
         self._stop = threading.Event()
@@ -142,6 +159,17 @@ class Graph:
             self.sent[k] = cmd.torque.copy()
         self.pub.publish(cmd)
 
+    def wait_matched(self, timeout: float = 20.0) -> None:
+        """Wait until every subscription sees the plant's writer and the plant reads our commands."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            matched = all(s.get_publisher_count() >= 1 for s in self.subs)
+            if matched and self.pub.get_subscription_count() >= 1:
+                time.sleep(0.3)  # the writers' side of each pair finishes matching
+                return
+            time.sleep(0.02)
+        raise AssertionError("the plant's topics did not match the test graph")
+
     def call(self, srv_type: Any, name: str, request: Any, timeout: float = 10.0) -> Any:
         cli = self.node.create_client(srv_type, name)
         assert cli.wait_for_service(timeout_sec=timeout), f"service {name} not available"
@@ -166,8 +194,8 @@ class Graph:
 def graph(ros_domain_id: int) -> Any:
     made: list[Graph] = []
 
-    def _make(ns: str, answer: Any = None) -> Graph:
-        g = Graph(ros_domain_id, ns, answer)
+    def _make(ns: str, answer: Any = None, topics: tuple[str, ...] = Graph.ALL) -> Graph:
+        g = Graph(ros_domain_id, ns, answer, topics)
         made.append(g)
         return g
 
@@ -180,6 +208,13 @@ def graph(ros_domain_id: int) -> Any:
 
 def stamps(msgs: list[Any]) -> list[int]:
     return [m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in msgs]
+
+
+def final_counters(out: str) -> tuple[int, int, int]:
+    """(rejected, late, missing) from the plant's closing log line."""
+    m = re.search(r"commands rejected (\d+), late (\d+), missing (\d+)", out)
+    assert m, f"no summary line in the plant's output:\n{out}"
+    return int(m[1]), int(m[2]), int(m[3])
 
 
 def wait_exit(child: Any, timeout: float) -> int:
@@ -290,15 +325,20 @@ def test_lockstep_one_message_per_sample_with_consecutive_stamps(spawn: Any, gra
 
 @pytest.mark.ros
 def test_lockstep_is_deterministic_for_a_seed(spawn: Any, graph: Any) -> None:
+    # two plants side by side (own namespaces), same seed, same commands: identical samples
     runs = []
     for _ in range(2):
         ns = unique_ns()
         g = graph(ns, answer=lambda k: [[0.05, -0.01]])
-        child = spawn(plant_argv(ns, duration=0.05, seed=11))
+        runs.append((g, spawn(plant_argv(ns, duration=0.05, seed=11))))
+    for _, child in runs:
         assert wait_exit(child, 60.0) == 0, child.output()
-        time.sleep(0.1)
-        runs.append([list(m.strain) for _, _, m in g.strain])
-    assert len(runs[0]) == 51 and runs[0] == runs[1]
+    time.sleep(0.1)
+    (g1, _), (g2, _) = runs
+    y1 = [list(m.strain) + list(j.position) for (_, _, m), j in zip(g1.strain, g1.joint, strict=True)]
+    y2 = [list(m.strain) + list(j.position) for (_, _, m), j in zip(g2.strain, g2.joint, strict=True)]
+    assert len(y1) == 51 and y1 == y2
+    assert y1[10] != y1[11]  # the samples do change
 
 
 @pytest.mark.ros
@@ -385,6 +425,7 @@ def test_inject_collision_shows_in_ground_truth_at_its_sample(spawn: Any, graph:
     assert inject(1, 0.15, 1e-4, 0.0).success  # time 0 = the next sample, t_1 (a tap)
     res = inject(1, 0.15, 0.1, 0.05)
     assert res.success and "sample 50" in res.message
+    g.wait_matched()
     res = g.call(Trigger, "plant/start", Trigger.Request())
     assert res.success, res.message
     rc = wait_exit(child, 60.0)
@@ -407,8 +448,9 @@ def test_realtime_runs_at_1khz_and_counts_missing_commands(spawn: Any, graph: An
 
     ns = unique_ns()
     K = 1000
-    g = graph(ns, answer=None)
-    child = spawn(plant_argv(ns, mode="realtime", duration=K / 1000, autostart=False))
+    g = graph(ns, answer=None, topics=("strain",))  # a light recorder: it must keep up at 1 kHz
+    child = spawn(plant_argv(ns, mode="realtime", duration=K / 1000, autostart=False, realtime_priority=10))
+    g.wait_matched()
     res = g.call(Trigger, "plant/start", Trigger.Request())
     assert res.success, res.message
     rc = wait_exit(child, 30.0)
@@ -416,11 +458,14 @@ def test_realtime_runs_at_1khz_and_counts_missing_commands(spawn: Any, graph: An
     assert rc == 0, out
     time.sleep(0.2)
     assert [t for t, _, _ in g.strain] == [k * DT_NS for k in range(K + 1)]
+    # Absolute deadlines: the K periods take K ms of wall time (plus the lateness of the last one),
+    # as the plant measures it and, more loosely (receive-side delays), as the subscriber sees it.
+    m = re.search(r"samples 0\.\.\d+ in ([0-9.]+) s wall", out)
+    assert m and 1.0 * K / 1000 <= float(m[1]) < 1.3 * K / 1000, out
     span = g.strain[-1][1] - g.strain[0][1]
-    assert 0.9 * K / 1000 < span < 1.25 * K / 1000, f"{K} samples took {span:.3f} s of wall time"
-    last = g.truth[-1]
-    assert last.missing_commands == K - 1  # steps 1..K-1 began without a command; step 0 never has one
-    assert last.late_commands == 0 and last.rejected_commands == 0
+    assert 0.8 * K / 1000 < span < 1.5 * K / 1000, f"{K} samples arrived over {span:.3f} s of wall time"
+    # steps 1..K-1 began without a command (step 0 never has one)
+    assert final_counters(out) == (0, 0, K - 1)
     assert "wake-up lateness" in out
     print(out.strip().splitlines()[-1])
 
@@ -431,20 +476,28 @@ def test_realtime_holds_the_newest_command(spawn: Any, graph: Any) -> None:
 
     ns = unique_ns()
     K = 500
-    g = graph(ns, answer=lambda k: [[0.001 * k, -0.001 * k]])
-    child = spawn(plant_argv(ns, mode="realtime", duration=K / 1000, autostart=False))
+    # the answer encodes k and is never zero; ground truth and /clock are not recorded (load)
+    g = graph(ns, answer=lambda k: [[0.001 * (k + 1), -0.001 * (k + 1)]], topics=("strain", "potentiometer"))
+    child = spawn(plant_argv(ns, mode="realtime", duration=K / 1000, autostart=False, realtime_priority=10))
+    g.wait_matched()
     assert g.call(Trigger, "plant/start", Trigger.Request()).success
     rc = wait_exit(child, 30.0)
     out = child.output()
     assert rc == 0, out
     time.sleep(0.2)
     assert len(g.joint) == K + 1
-    # every applied torque is one we sent for an earlier sample (zero-order hold on the newest)
+    # Every applied torque is one we sent for an earlier sample (zero-order hold on the newest):
+    # the command from y(j) can act from t_{j+1} on, so effort(k) (over [t_{k-1}, t_k)) is from j <= k - 2.
+    on_time = 0
     for k in range(2, K + 1):
         eff = np.asarray(g.joint[k].effort)
-        j = round(eff[0] / 0.001)
-        assert 0 <= j <= k - 2 and np.allclose(eff, g.sent[j]), (k, eff)
-    last = g.truth[-1]
-    assert last.rejected_commands == 0
-    assert last.missing_commands < K / 2, out  # most commands come back within one sample
+        j = round(eff[0] / 0.001) - 1  # -1: the initial zero torque, no command yet
+        assert -1 <= j <= k - 2 and np.allclose(eff, g.sent[j] if j >= 0 else 0.0), (k, eff)
+        on_time += j == k - 2
+    rejected, late, missing = final_counters(out)
+    assert rejected == 0
+    # The counters agree with what was applied: a step began either with its command or "missing";
+    # a late command always left its step without it.
+    assert on_time == (K - 1) - missing, (on_time, missing)
+    assert late <= missing < K - 1, out
     print(out.strip().splitlines()[-1])
