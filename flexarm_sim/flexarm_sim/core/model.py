@@ -35,8 +35,10 @@ from __future__ import annotations
 
 import functools
 import math
+import os
+import warnings
 from collections.abc import Sequence
-from types import SimpleNamespace
+from types import ModuleType, SimpleNamespace
 
 import numpy as np
 import scipy.linalg
@@ -61,6 +63,22 @@ External = Sequence[tuple[int, float, float]]
 #: Up to this N the modal coordinates are expanded into the kernel (fewer numpy calls per rhs);
 #: above it the monomial count makes the smaller block kernel faster.
 _MODAL_KERNEL_MAX_N = 3
+#: Set this environment variable (to anything but "" or "0") to disable the compiled numba path.
+NO_NUMBA_ENV = "FLEXARM_SIM_NO_NUMBA"
+_UNSET = object()
+
+
+@functools.cache
+def _load_fast() -> ModuleType | None:
+    """Import the numba kernels (``_fast``) once per process; None where numba is unavailable or disabled."""
+    if os.environ.get(NO_NUMBA_ENV, "") not in ("", "0"):
+        return None
+    try:
+        from . import _fast
+    except Exception as exc:  # ImportError, or numba refusing this numpy
+        warnings.warn(f"flexarm_sim: numba fast path unavailable ({exc}); using numpy", stacklevel=3)
+        return None
+    return _fast
 
 
 def _scalar_terms(x: Sequence, k: SimpleNamespace) -> tuple:
@@ -149,6 +167,8 @@ class FlexArmModel:
         self._build_constants()
         self._kernel = PolyKernel(_kernel_terms([Poly.var(i) for i in range(_N_BASE)], self._k), _N_BASE)
         self._mkernel = self._modal_kernel() if N <= _MODAL_KERNEL_MAX_N else None
+        self._fk = _UNSET  # compiled path: (rk4, rhs, packed constants) or None, set on first use
+        self._ntag = (0,) * N  # N as a tuple length: a compile-time constant of the kernels
 
     # ------------------------------------------------------------------ constants
     def _build_constants(self) -> None:
@@ -409,6 +429,82 @@ class FlexArmModel:
         dda = P[:N2] + g1 * P[N2 : 2 * N2] + g2 * P[2 * N2 :]
         return np.concatenate([dda, VT[:N2], ddth, VT[2 * N2 : 2 * N2 + 2]], axis=0, out=out)
 
+    # ------------------------------------------------------------------ compiled fast path
+    def _init_fast(self) -> tuple | None:
+        """Load the numba kernels and pack this model's constants for them (once per model)."""
+        fast = _load_fast()
+        if fast is None:
+            self._fk = None
+            return None
+        k = self._k
+        P = fast.pack_constants(
+            (k.L1, k.m0_2, k.m1_2, k.J_th1, k.J_th2),
+            self._e1,
+            self._s2f,
+            self._D0,
+            self._C10,
+            self._C20,
+            self._Mblk,
+            self._Dmp,
+            self._K,
+        )
+        self._fk = (fast.rk4_batch, fast.rhs_batch, P)
+        return self._fk
+
+    def _fast_args(self, v: ArrayLike, f: ArrayLike | None) -> tuple | None:
+        """Inputs of the compiled path: (kernels, V (B, n), F (1|B, 2), shape), float64 C-contiguous.
+
+        None where it does not apply (no numba, complex input for complex-step derivatives,
+        shapes the numpy path must judge, e.g. to raise its errors).
+        """
+        fk = self._fk
+        if fk is None:
+            return None
+        if fk is _UNSET:
+            fk = self._init_fast()
+            if fk is None:
+                return None
+        v = np.asarray(v)
+        n = self.n_state
+        if v.dtype.kind not in "fiub" or v.shape[-1:] != (n,):
+            return None
+        shape = v.shape[:-1]
+        V = np.ascontiguousarray(v.reshape(-1, n), dtype=np.float64)
+        if f is None:
+            F = np.zeros((1, 2))
+        else:
+            f = np.asarray(f)
+            if f.dtype.kind not in "fiub":
+                return None
+            if f.shape == (2,):
+                F = f.reshape(1, 2)
+            elif f.shape[:-1] == shape and f.shape[-1:] == (2,):
+                F = f.reshape(-1, 2)
+            else:
+                try:
+                    F = np.broadcast_to(f, (*shape, 2)).reshape(-1, 2)
+                except ValueError:
+                    return None
+            F = np.ascontiguousarray(F, dtype=np.float64)
+        return fk, V, F, shape
+
+    def warmup(self) -> bool:
+        """Compile (or load from numba's on-disk cache) the fast kernels now, e.g. at node start-up.
+
+        Without it the first ``rhs`` / ``step`` pays that cost. Returns True if the compiled
+        path is in use, False if the numpy path is (numba unavailable or disabled by the
+        ``FLEXARM_SIM_NO_NUMBA`` environment variable).
+        """
+        args = self._fast_args(np.zeros(self.n_state), None)
+        if args is None:
+            return False
+        (rk4, rhs, P), V, F, _ = args
+        out = np.empty_like(V)
+        rk4(V, F, P, self._ntag, self.dt, 1, out)
+        rhs(V, F, P, self._ntag, out)
+        return True
+
+    # ------------------------------------------------------------------ numpy path
     def _prep(self, v: ArrayLike, f: ArrayLike | None) -> tuple[NDArray, NDArray, tuple[int, ...]]:
         V, shape = self._flat(v)
         Q = self._gen_force(f, shape, V.shape[0])
@@ -422,8 +518,15 @@ class FlexArmModel:
         v : (..., n_state); f : torques (tau1, tau2) in N m, shape (..., 2) or (2,), None = 0.
         external : optional transverse point forces [(link, position m, force N), ...]
         (sustained contact). Complex input is supported (complex-step derivatives).
-        Returns (..., n_state).
+        Returns (..., n_state). Real input without ``external`` goes through the compiled path.
         """
+        if not external:
+            args = self._fast_args(v, f)
+            if args is not None:
+                (_, rhs, P), V, F, shape = args
+                out = np.empty_like(V)
+                rhs(V, F, P, self._ntag, out)
+                return out.reshape(*shape, self.n_state)
         VT, QT, shape = self._prep(v, f)
         return np.ascontiguousarray(self._rhs_t(VT, QT, external).T).reshape(*shape, self.n_state)
 
@@ -439,9 +542,17 @@ class FlexArmModel:
 
         Classical RK4 of the full nonlinear right-hand side (eqs. 15-17), in ``substeps``
         equal sub-steps. Unlike eq. (17), which freezes A(v_f(k)) over the step, every stage
-        re-evaluates the nonlinear F, so this is proper fourth-order RK4.
+        re-evaluates the nonlinear F, so this is proper fourth-order RK4. Real input without
+        ``external`` runs all stages and sub-steps in one compiled call (``_fast.rk4_batch``).
         """
         h = (self.dt if dt is None else float(dt)) / int(substeps)
+        if not external:
+            args = self._fast_args(v, f)
+            if args is not None:
+                (rk4, _, P), V, F, shape = args
+                out = np.empty_like(V)
+                rk4(V, F, P, self._ntag, h, int(substeps), out)
+                return out.reshape(*shape, self.n_state)
         VT, QT, shape = self._prep(v, f)
         F = self._rhs_t
         Kst = np.empty((4, *VT.shape), dtype=VT.dtype)  # the four stage derivatives

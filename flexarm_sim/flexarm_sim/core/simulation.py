@@ -196,9 +196,12 @@ class Plant:
         contact forces act over the part of the step inside [start, end). Then w ~ N(0, W dt) is added.
         """
         f = np.asarray(f, dtype=float).reshape(2)
-        if not np.all(np.isfinite(f)):
+        if not np.isfinite(f).all():
             raise ValueError(f"f: torques must be finite, got {f}")
         m, k = self.model, self._k
+        if not self._events:  # the common sample: one RK4 step (compiled path), noise, no bookkeeping
+            v = m.step(self._v, f, dt=m.dt, substeps=self.substeps)
+            return self._finish(v, k, False)
         # Split points inside (k, k+1] in units of samples.
         cuts: set[float] = {float(k + 1)}
         acted = False
@@ -227,17 +230,22 @@ class Plant:
                 if isinstance(ev, Impulse) and self._grid(ev.time) == e:
                     v = m.apply_impulse(v, ev.link, ev.position, ev.impulse)
                     acted = True
+        self._events = [
+            ev
+            for ev in self._events
+            if (isinstance(ev, Impulse) and self._grid(ev.time) > k + 1)
+            or (isinstance(ev, ContactForce) and self._grid(ev.end) > k + 1)
+        ]
+        return self._finish(v, k, acted)
+
+    def _finish(self, v: NDArray, k: int, acted: bool) -> bool:
+        """Add w(k) ~ N(0, W dt) to the integrated state, advance to k + 1, check finiteness."""
+        m = self.model
         if self.process_noise and self._w_std > 0.0:
             v = v + self._w_std * self._rng_w.standard_normal(m.n_state)  # w(k) ~ N(0, W dt)
         self._v = v
         self._k = k + 1
-        self._events = [
-            ev
-            for ev in self._events
-            if (isinstance(ev, Impulse) and self._grid(ev.time) > self._k)
-            or (isinstance(ev, ContactForce) and self._grid(ev.end) > self._k)
-        ]
-        if not np.all(np.isfinite(v)):
+        if not np.isfinite(v).all():
             raise FloatingPointError(
                 f"state is not finite at k = {self._k}; RK4 unstable? use substeps >= {m.stable_substeps()}"
             )
