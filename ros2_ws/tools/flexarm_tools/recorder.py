@@ -6,7 +6,7 @@ Usage::
 
     python -m flexarm_tools.recorder --out DIR [--namespace /flexarm] [--topics T ...]
         [--chunk-size BYTES] [--flush-interval S] [--log-time stamp|receive] [--depth N]
-        [--duration S] [--ready-file PATH] [--ros-args ...]
+        [--duration S] [--ready-file PATH] [--poll-interval S] [--ros-args ...]
 
 Subscriptions are raw (``raw=True``): messages are never deserialized. They are created
 at start, before any publisher exists, for every topic of the contract of
@@ -31,13 +31,18 @@ record, summary, footer and ``metadata.yaml``, and exits 0. After SIGKILL the ba
 holds every flushed chunk; ``flexarm_tools.bag.recover(DIR)`` rewrites it complete.
 
 QoS: reliable, keep last ``--depth`` (1000), volatile, for every topic (the contract's
-QoS; the plant publishes ``/clock`` with it too); a topic whose publisher turns out best
-effort is subscribed again best effort. Messages DDS reports lost are counted and written
-to the bag's ``custom_data`` (``flexarm.lost_messages``).
+QoS; the plant publishes ``/clock`` with it too); a topic on which a best-effort publisher
+appears is subscribed again best effort (the graph is checked every 0.5 s). Messages
+missing between the first and the last received of a publisher (gaps in the publication
+sequence numbers) are counted, logged and written to the bag's ``custom_data``
+(``flexarm.sequence_gaps``).
 
-Executor: rclpy's ``SingleThreadedExecutor``; rclpy 9.1.2's ``EventsExecutor`` fails on raw
-subscriptions (``SystemError`` with message info, a busy hang without). Each callback
-drains its subscription's queue (``take_message``) so a burst costs one executor wake.
+Executor: the subscriptions are polled: a timer (every ``--poll-interval`` s, default
+10 ms) takes every waiting message (``take_message``), and the subscriptions sit in a
+callback group the executor never runs, so a message costs no executor wake-up (about
+15 us per message instead of about 100 us with one callback per message).
+rclpy's ``SingleThreadedExecutor`` spins the node: rclpy 9.1.2's ``EventsExecutor`` fails
+on raw subscriptions (``SystemError`` with message info, a busy hang without).
 """
 
 from __future__ import annotations
@@ -64,7 +69,8 @@ DRAIN_MAX = 2000
 #: STOP_QUIET_S, for STOP_GRACE_S at most (a second signal stops at once).
 STOP_QUIET_S = 0.2
 STOP_GRACE_S = 2.0
-STOP_POLL_S = 0.05
+#: How often the graph is checked for new topic types and best-effort publishers (s).
+GRAPH_CHECK_S = 0.5
 
 
 @dataclass
@@ -80,6 +86,8 @@ class RecorderConfig:
     depth: int = 1000
     duration: float | None = None
     ready_file: Path | None = None
+    poll_interval: float = 0.01
+    handle_signals: bool = True
 
 
 def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
@@ -136,6 +144,7 @@ def parse_args(argv: Sequence[str] | None = None) -> tuple[RecorderConfig, list[
     p.add_argument("--depth", type=int, default=1000, help="subscription queue depth (default 1000)")
     p.add_argument("--duration", type=float, default=None, help="stop after S seconds (wall clock)")
     p.add_argument("--ready-file", type=Path, default=None, help="write this JSON file once subscribed")
+    p.add_argument("--poll-interval", type=float, default=0.01, help="s between takes (default 0.01)")
     a = p.parse_args(own)
     cfg = RecorderConfig(
         out=a.out,
@@ -147,6 +156,7 @@ def parse_args(argv: Sequence[str] | None = None) -> tuple[RecorderConfig, list[
         depth=a.depth,
         duration=a.duration,
         ready_file=a.ready_file,
+        poll_interval=a.poll_interval,
     )
     return cfg, ros
 
@@ -157,19 +167,37 @@ def message_class(msgtype: str) -> Any:
     return getattr(import_module(f"{pkg}.msg"), name)
 
 
-def make_recorder_node(cfg: RecorderConfig) -> Any:
-    """Create the recorder node (rclpy must be initialised)."""
-    from rclpy.event_handler import SubscriptionEventCallbacks
+def make_recorder_node(cfg: RecorderConfig, context: Any = None) -> Any:
+    """Create the recorder node (rclpy must be initialised); spin it with a SingleThreadedExecutor.
+
+    The node's only executor entity is a timer (every ``poll_interval`` s) that takes the
+    messages waiting in all subscriptions; the subscriptions sit in a callback group the
+    executor never runs, so a message costs no executor wake-up. With
+    ``cfg.handle_signals`` it takes over SIGINT/SIGTERM (graceful stop, see the module
+    docstring); otherwise call ``node.request_stop()`` and, once rclpy is shut down,
+    ``node.close()``. The node shuts its context down itself when the stop is complete.
+    """
+    from rclpy.callback_groups import CallbackGroup
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    known_reliable = set(contract_topics(cfg.namespace, _contract_names()))
+    class PolledGroup(CallbackGroup):
+        """Callback group whose entities the executor never runs (the recorder polls them)."""
+
+        def can_execute(self, entity: Any) -> bool:
+            return False
+
+        def beginning_execution(self, entity: Any) -> bool:
+            return False
+
+        def ending_execution(self, entity: Any) -> None:
+            return None
 
     class RecorderNode(Node):
         """Raw subscriptions feeding a :class:`~flexarm_tools.bagwriter.BagWriter`."""
 
         def __init__(self) -> None:
-            super().__init__("flexarm_recorder")
+            super().__init__("flexarm_recorder", context=context)
             self.cfg = cfg
             self.exit_code = 0
             self.writer = BagWriter(
@@ -178,28 +206,29 @@ def make_recorder_node(cfg: RecorderConfig) -> Any:
                 flush_interval=cfg.flush_interval,
                 custom_data={"flexarm.namespace": cfg.namespace, "flexarm.log_time_mode": cfg.log_time},
             )
+            self._polled = PolledGroup()
             self._subs: dict[str, Any] = {}
             self._stamped: dict[str, bool] = {}
             self._types: dict[str, str] = {}
             self._best_effort: dict[str, bool] = {}
-            self._resubscribe: set[str] = set()
-            self.lost: dict[str, int] = {}
             self._pending: dict[str, None] = {}
+            # per (topic, publisher gid): [first, last, count] of publication sequence numbers
+            self._seq: dict[tuple[str, bytes], list[int]] = {}
             self.received = 0
+            self._stop_requested: float | None = None
+            self._last_message = time.monotonic()
+            self._last_graph_check = 0.0
             for topic, typ in cfg.topics.items():
                 if typ is None:
                     self._pending[topic] = None
                 else:
                     self._subscribe(topic, typ)
-            self.create_timer(STOP_POLL_S, self._housekeeping)
-            self._stop_requested: float | None = None
-            self._last_message = time.monotonic()
-            signal.signal(signal.SIGINT, self._on_signal)
-            signal.signal(signal.SIGTERM, self._on_signal)
-            if self._pending:
-                self.create_timer(0.5, self._discover)
+            self.create_timer(cfg.poll_interval, self._poll)
             if cfg.duration is not None:
                 self._stop_timer = self.create_timer(cfg.duration, self._duration_over)
+            if cfg.handle_signals:
+                signal.signal(signal.SIGINT, self._on_signal)
+                signal.signal(signal.SIGTERM, self._on_signal)
             names = ", ".join(sorted(self._subs))
             self.get_logger().info(f"recording {len(self._subs)} topics to {cfg.out}: {names}")
             if self._pending:
@@ -212,99 +241,67 @@ def make_recorder_node(cfg: RecorderConfig) -> Any:
                 )
                 os.replace(tmp, cfg.ready_file)
 
-        def _qos(self, topic: str, best_effort: bool) -> QoSProfile:
-            return QoSProfile(
+        def _subscribe(self, topic: str, typ: str, best_effort: bool = False) -> None:
+            """Subscribe ``topic`` raw, reliable (the contract's QoS) unless ``best_effort``."""
+            cls = message_class(typ)
+            self._stamped[topic] = cfg.log_time == "stamp" and msgdefs.stamp_kind(typ) is not None
+            msgdefs.full_definition(typ)  # a missing definition fails now, not at the first message
+            self._types[topic] = typ
+            self._best_effort[topic] = best_effort
+            qos = QoSProfile(
                 history=HistoryPolicy.KEEP_LAST,
                 depth=cfg.depth,
                 reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
                 durability=DurabilityPolicy.VOLATILE,
             )
-
-        def _subscribe(self, topic: str, typ: str, best_effort: bool | None = None) -> None:
-            """Subscribe ``topic`` raw.
-
-            Reliable by default (the contract's QoS; the plant publishes /clock with it too),
-            best effort for a non-contract topic whose publishers are not all reliable. A
-            reliable subscription that meets a best-effort publisher (incompatible QoS event)
-            is made again best effort, so such a topic is still recorded.
-            """
-            cls = message_class(typ)
-            self._stamped[topic] = cfg.log_time == "stamp" and msgdefs.stamp_kind(typ) is not None
-            msgdefs.full_definition(typ)  # a missing definition fails now, not at the first message
-            self._types[topic] = typ
-            if best_effort is None:
-                best_effort = False
-                if topic not in known_reliable:
-                    infos = self.get_publishers_info_by_topic(topic)
-                    best_effort = any(i.qos_profile.reliability != ReliabilityPolicy.RELIABLE for i in infos)
-
-            def callback(data: bytes, info: dict[str, Any], topic: str = topic) -> None:
-                self._record(topic, data, info)
-                sub = self._subs[topic]
-                for _ in range(DRAIN_MAX):
-                    try:
-                        with sub.handle:
-                            taken = sub.handle.take_message(sub.msg_type, True)
-                    except Exception:  # noqa: BLE001 (context shut down while draining)
-                        return
-                    if taken is None:
-                        return
-                    self._record(topic, taken[0], taken[1])
-
-            def incompatible(info: Any, topic: str = topic) -> None:
-                if not self._best_effort.get(topic):
-                    self._resubscribe.add(topic)
-
-            def lost(info: Any, topic: str = topic) -> None:
-                self.lost[topic] = int(getattr(info, "total_count", 0))
-
-            events = SubscriptionEventCallbacks(incompatible_qos=incompatible, message_lost=lost)
-            self._best_effort[topic] = best_effort
             self._subs[topic] = self.create_subscription(
-                cls, topic, callback, self._qos(topic, best_effort), raw=True, event_callbacks=events
+                cls, topic, _never_called, qos, callback_group=self._polled, raw=True
             )
 
-        def _housekeeping(self) -> None:
-            """Timer: stop when asked, flush an old partial chunk, redo incompatible subscriptions."""
+        def _poll(self) -> None:
+            """Timer: take every waiting message; stop when asked; flush; check the graph."""
+            for topic, sub in self._subs.items():
+                self._drain(topic, sub)
+            now = time.monotonic()
             if self._stop_requested is not None:
-                now = time.monotonic()
-                quiet = now - self._last_message >= STOP_QUIET_S
-                if quiet or now - self._stop_requested >= STOP_GRACE_S:
-                    import rclpy
-
-                    rclpy.try_shutdown()
+                if now - self._last_message >= STOP_QUIET_S or now - self._stop_requested >= STOP_GRACE_S:
+                    self._shutdown()
                     return
             self.writer.maybe_flush()
-            for topic in list(self._resubscribe):
-                self._resubscribe.discard(topic)
-                self.get_logger().warning(f"{topic}: a publisher is best effort; subscribing best effort")
-                self.destroy_subscription(self._subs.pop(topic))
-                self._subscribe(topic, self._types[topic], best_effort=True)
+            if now - self._last_graph_check >= GRAPH_CHECK_S:
+                self._last_graph_check = now
+                self._check_graph()
 
-        def _on_signal(self, signum: int, _frame: Any) -> None:
-            """SIGINT/SIGTERM: keep taking what is in flight, then stop; a second signal stops now."""
-            if self._stop_requested is not None:
-                import rclpy
+        def _drain(self, topic: str, sub: Any) -> None:
+            for _ in range(DRAIN_MAX):
+                try:
+                    with sub.handle:
+                        taken = sub.handle.take_message(sub.msg_type, True)
+                except Exception:  # noqa: BLE001 (context shut down while taking)
+                    return
+                if taken is None:
+                    return
+                self._record(topic, taken[0], taken[1])
 
-                rclpy.try_shutdown()
-                return
-            self._stop_requested = time.monotonic()
-
-        def _duration_over(self) -> None:
-            self.get_logger().info(f"--duration {cfg.duration} s reached")
-            self._stop_timer.cancel()
-            self._stop_requested = time.monotonic()
-
-        def _discover(self) -> None:
-            if not self._pending:
-                return
-            graph = dict(self.get_topic_names_and_types())
-            for topic in list(self._pending):
-                types = graph.get(topic)
-                if types:
-                    del self._pending[topic]
-                    self._subscribe(topic, msgdefs.normalize_type(types[0]))
-                    self.get_logger().info(f"recording {topic} ({types[0]})")
+        def _check_graph(self) -> None:
+            """Subscribe topics whose type appeared; go best effort where a publisher is."""
+            if self._pending:
+                graph = dict(self.get_topic_names_and_types())
+                for topic in list(self._pending):
+                    types = graph.get(topic)
+                    if types:
+                        del self._pending[topic]
+                        self._subscribe(topic, msgdefs.normalize_type(types[0]))
+                        self.get_logger().info(f"recording {topic} ({types[0]})")
+            for topic in list(self._subs):
+                if self._best_effort[topic]:
+                    continue
+                infos = self.get_publishers_info_by_topic(topic)
+                if any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos):
+                    self.get_logger().warning(f"{topic}: a publisher is best effort; subscribing best effort")
+                    self._drain(topic, self._subs[topic])
+                    self.destroy_subscription(self._subs.pop(topic))
+                    self._subscribe(topic, self._types[topic], best_effort=True)
 
         def _record(self, topic: str, data: bytes, info: dict[str, Any]) -> None:
             recv = int(info.get("received_timestamp") or 0) or time.time_ns()
@@ -317,6 +314,23 @@ def make_recorder_node(cfg: RecorderConfig) -> Any:
             self.writer.write(topic, data, log_time, recv, seq)
             self.received += 1
             self._last_message = time.monotonic()
+            gid = info.get("publisher_gid")
+            if seq and gid:
+                key = (topic, bytes(gid.get("data", b"")))
+                st = self._seq.get(key)
+                if st is None:
+                    self._seq[key] = [seq, seq, 1]
+                else:
+                    st[0], st[1], st[2] = min(st[0], seq), max(st[1], seq), st[2] + 1
+
+        def sequence_gaps(self) -> dict[str, int]:
+            """Messages missing between the first and last received of each publisher, per topic."""
+            gaps: dict[str, int] = {}
+            for (topic, _gid), (first, last, count) in self._seq.items():
+                missing = last - first + 1 - count
+                if missing > 0:
+                    gaps[topic] = gaps.get(topic, 0) + missing
+            return gaps
 
         def _add_topic(self, topic: str) -> None:
             try:
@@ -325,16 +339,42 @@ def make_recorder_node(cfg: RecorderConfig) -> Any:
                 qos = []
             self.writer.add_topic(topic, self._types[topic], offered_qos_profiles=qos)
 
+        def _shutdown(self) -> None:
+            import rclpy
+
+            rclpy.try_shutdown(context=self.context)
+
+        def request_stop(self) -> None:
+            """Stop once the messages in flight are taken (0.2 s quiet, 2 s at most); twice: now."""
+            if self._stop_requested is not None:
+                self._shutdown()
+                return
+            self._stop_requested = time.monotonic()
+
+        def _on_signal(self, signum: int, _frame: Any) -> None:
+            """SIGINT/SIGTERM: :meth:`request_stop`."""
+            self.request_stop()
+
+        def _duration_over(self) -> None:
+            self.get_logger().info(f"--duration {cfg.duration} s reached")
+            self._stop_timer.cancel()
+            self._stop_requested = time.monotonic()
+
         def close(self) -> None:
             """Finish the bag (called by ``run_node`` on every exit path)."""
             if self.writer.closed:
                 return
+            for topic, sub in self._subs.items():
+                self._drain(topic, sub)
             for topic in self._subs:
                 if topic not in self.writer.topics:
                     self.writer.add_topic(topic, self._types[topic], offered_qos_profiles=[])
-            if any(self.lost.values()):
-                self.writer.custom_data["flexarm.lost_messages"] = json.dumps(self.lost, sort_keys=True)
-                print(f"[flexarm_recorder] WARNING: DDS reported lost messages: {self.lost}", file=sys.stderr)
+            gaps = self.sequence_gaps()
+            if gaps:
+                self.writer.custom_data["flexarm.sequence_gaps"] = json.dumps(gaps, sort_keys=True)
+                print(
+                    f"[flexarm_recorder] WARNING: messages missing (sequence gaps): {gaps}", file=sys.stderr
+                )
             self.writer.close()
             counts = ", ".join(f"{t}={i.message_count}" for t, i in sorted(self.writer.topics.items()))
             print(
@@ -344,6 +384,11 @@ def make_recorder_node(cfg: RecorderConfig) -> Any:
             )
 
     return RecorderNode()
+
+
+def _never_called(_msg: Any) -> None:
+    """Callback of the polled subscriptions (the executor never runs them)."""
+    raise AssertionError("polled subscription callback called")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

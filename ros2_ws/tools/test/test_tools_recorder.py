@@ -99,7 +99,8 @@ def test_sigint_finishes_bag_with_exact_counts(procs, tmp_path: Path) -> None:
     qos = {t["name"]: t["offered_qos_profiles"] for t in d["topics"]}
     assert qos["/clock"][0]["reliability"] == "reliable"
     assert qos["/flexarm/strain"][0]["reliability"] == "reliable"
-    assert "flexarm.lost_messages" not in (meta["custom_data"] or {})
+    assert "flexarm.sequence_gaps" not in (meta["custom_data"] or {})
+    assert "WARNING" not in rec.output()
 
     from rosbags.highlevel import AnyReader
     from rosbags.rosbag2 import Reader
@@ -215,3 +216,53 @@ def test_refuses_existing_output(procs, tmp_path: Path) -> None:
     rec = procs("-m", "flexarm_tools.recorder", "--out", tmp_path / "bag")
     assert rec.wait(20) == 2
     assert "exists" in rec.output()
+
+
+@pytest.mark.ros
+def test_node_in_process_counts_sequence_gaps(tmp_path: Path, ros_env: dict[str, str]) -> None:
+    rclpy = pytest.importorskip("rclpy")
+    from flexarm_tools.recorder import RecorderConfig, make_recorder_node, resolve_topics
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+    from tools_testlib import exact_cdr, stamp
+
+    from flexarm_msgs.msg import Strain
+
+    ctx = Context()
+    domain = int(ros_env["ROS_DOMAIN_ID"])
+    rclpy.init(context=ctx, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        cfg = RecorderConfig(
+            out=tmp_path / "bag", topics=resolve_topics("/flexarm", ["strain"]), handle_signals=False
+        )
+        node = make_recorder_node(cfg, context=ctx)
+        gid = {"implementation_identifier": "x", "data": b"\x01" * 16}
+        for seq in (1, 2, 3, 5, 6, 9):  # 4, 7, 8 missing
+            m = Strain()
+            m.header.stamp = stamp(seq * 1_000_000)
+            info = {
+                "received_timestamp": 10**18 + seq,
+                "publication_sequence_number": seq,
+                "publisher_gid": gid,
+            }
+            node._record("/flexarm/strain", exact_cdr(m), info)
+        assert node.sequence_gaps() == {"/flexarm/strain": 3}
+        node.request_stop()
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        t0 = time.monotonic()
+        while ctx.ok() and time.monotonic() - t0 < 5:
+            ex.spin_once(timeout_sec=0.05)
+        assert not ctx.ok()  # the node shut its context down once quiet
+        node.close()
+        ex.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    meta = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert json.loads(meta["custom_data"]["flexarm.sequence_gaps"]) == {"/flexarm/strain": 3}
+    assert [m.log_time for m in bag.read_messages(tmp_path / "bag")] == [
+        s * 1_000_000 for s in (1, 2, 3, 5, 6, 9)
+    ]
+    assert [m.sequence for m in bag.read_messages(tmp_path / "bag")] == [1, 2, 3, 5, 6, 9]
