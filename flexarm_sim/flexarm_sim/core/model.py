@@ -66,6 +66,7 @@ _MODAL_KERNEL_MAX_N = 3
 #: Set this environment variable (to anything but "" or "0") to disable the compiled numba path.
 NO_NUMBA_ENV = "FLEXARM_SIM_NO_NUMBA"
 _UNSET = object()
+_F64 = np.dtype(np.float64)
 
 
 @functools.cache
@@ -169,6 +170,7 @@ class FlexArmModel:
         self._mkernel = self._modal_kernel() if N <= _MODAL_KERNEL_MAX_N else None
         self._fk = _UNSET  # compiled path: (rk4, rhs, packed constants) or None, set on first use
         self._ntag = (0,) * N  # N as a tuple length: a compile-time constant of the kernels
+        self._f0 = np.zeros((1, 2))  # f = None on the compiled path
 
     # ------------------------------------------------------------------ constants
     def _build_constants(self) -> None:
@@ -451,11 +453,13 @@ class FlexArmModel:
         self._fk = (fast.rk4_batch, fast.rhs_batch, P)
         return self._fk
 
-    def _fast_args(self, v: ArrayLike, f: ArrayLike | None) -> tuple | None:
-        """Inputs of the compiled path: (kernels, V (B, n), F (1|B, 2), shape), float64 C-contiguous.
+    def _fast(
+        self, v: ArrayLike, f: ArrayLike | None, h: float | None = None, substeps: int = 1
+    ) -> NDArray | None:
+        """Run the compiled kernel: ``substeps`` RK4 steps of h (s), or the right-hand side if h is None.
 
-        None where it does not apply (no numba, complex input for complex-step derivatives,
-        shapes the numpy path must judge, e.g. to raise its errors).
+        Returns None where the compiled path does not apply (no numba, complex input for
+        complex-step derivatives, shapes the numpy path must judge, e.g. to raise its errors).
         """
         fk = self._fk
         if fk is None:
@@ -464,29 +468,45 @@ class FlexArmModel:
             fk = self._init_fast()
             if fk is None:
                 return None
-        v = np.asarray(v)
-        n = self.n_state
-        if v.dtype.kind not in "fiub" or v.shape[-1:] != (n,):
-            return None
-        shape = v.shape[:-1]
-        V = np.ascontiguousarray(v.reshape(-1, n), dtype=np.float64)
-        if f is None:
-            F = np.zeros((1, 2))
-        else:
-            f = np.asarray(f)
-            if f.dtype.kind not in "fiub":
+        if type(v) is not np.ndarray:
+            v = np.asarray(v)
+        if v.dtype is not _F64:
+            if v.dtype.kind not in "fiub":
                 return None
-            if f.shape == (2,):
+            v = v.astype(np.float64)
+        shape, n = v.shape, self.n_state
+        if not shape or shape[-1] != n:
+            return None
+        shape = shape[:-1]
+        V = np.ascontiguousarray(v.reshape(-1, n))
+        if f is None:
+            F = self._f0
+        else:
+            if type(f) is not np.ndarray:
+                f = np.asarray(f)
+            if f.dtype is not _F64:
+                if f.dtype.kind not in "fiub":
+                    return None
+                f = f.astype(np.float64)
+            fs = f.shape
+            if fs == (2,):
                 F = f.reshape(1, 2)
-            elif f.shape[:-1] == shape and f.shape[-1:] == (2,):
+            elif fs == (*shape, 2):
                 F = f.reshape(-1, 2)
-            else:
+            elif fs[-1:] == (2,):
                 try:
                     F = np.broadcast_to(f, (*shape, 2)).reshape(-1, 2)
                 except ValueError:
                     return None
-            F = np.ascontiguousarray(F, dtype=np.float64)
-        return fk, V, F, shape
+            else:
+                return None
+            F = np.ascontiguousarray(F)
+        out = np.empty(V.shape)
+        if h is None:
+            fk[1](V, F, fk[2], self._ntag, out)  # _fast.rhs_batch
+        else:
+            fk[0](V, F, fk[2], self._ntag, h, substeps, out)  # _fast.rk4_batch
+        return out.reshape(*shape, n) if shape else out[0]
 
     def warmup(self) -> bool:
         """Compile (or load from numba's on-disk cache) the fast kernels now, e.g. at node start-up.
@@ -495,14 +515,8 @@ class FlexArmModel:
         path is in use, False if the numpy path is (numba unavailable or disabled by the
         ``FLEXARM_SIM_NO_NUMBA`` environment variable).
         """
-        args = self._fast_args(np.zeros(self.n_state), None)
-        if args is None:
-            return False
-        (rk4, rhs, P), V, F, _ = args
-        out = np.empty_like(V)
-        rk4(V, F, P, self._ntag, self.dt, 1, out)
-        rhs(V, F, P, self._ntag, out)
-        return True
+        v = np.zeros(self.n_state)
+        return self._fast(v, None) is not None and self._fast(v, None, self.dt) is not None
 
     # ------------------------------------------------------------------ numpy path
     def _prep(self, v: ArrayLike, f: ArrayLike | None) -> tuple[NDArray, NDArray, tuple[int, ...]]:
@@ -521,12 +535,9 @@ class FlexArmModel:
         Returns (..., n_state). Real input without ``external`` goes through the compiled path.
         """
         if not external:
-            args = self._fast_args(v, f)
-            if args is not None:
-                (_, rhs, P), V, F, shape = args
-                out = np.empty_like(V)
-                rhs(V, F, P, self._ntag, out)
-                return out.reshape(*shape, self.n_state)
+            out = self._fast(v, f)
+            if out is not None:
+                return out
         VT, QT, shape = self._prep(v, f)
         return np.ascontiguousarray(self._rhs_t(VT, QT, external).T).reshape(*shape, self.n_state)
 
@@ -547,12 +558,9 @@ class FlexArmModel:
         """
         h = (self.dt if dt is None else float(dt)) / int(substeps)
         if not external:
-            args = self._fast_args(v, f)
-            if args is not None:
-                (rk4, _, P), V, F, shape = args
-                out = np.empty_like(V)
-                rk4(V, F, P, self._ntag, h, int(substeps), out)
-                return out.reshape(*shape, self.n_state)
+            out = self._fast(v, f, h, int(substeps))
+            if out is not None:
+                return out
         VT, QT, shape = self._prep(v, f)
         F = self._rhs_t
         Kst = np.empty((4, *VT.shape), dtype=VT.dtype)  # the four stage derivatives
