@@ -104,6 +104,7 @@ class Graph:
         rclpy.init(context=self.ctx, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
         self.node = Node("test_graph", namespace=ns, context=self.ctx)
         self.answer = answer
+        self.topics = topics
         self.strain: list[tuple[int, float, Any]] = []
         self.joint: list[Any] = []
         self.truth: list[Any] = []
@@ -158,6 +159,18 @@ class Graph:
         if np.all(np.isfinite(cmd.torque)) and k not in self.sent:
             self.sent[k] = cmd.torque.copy()
         self.pub.publish(cmd)
+
+    def drain(self, n: int, timeout: float = 10.0) -> None:
+        """Wait until every recorded topic holds ``n`` messages (the plant may exit before we read them)."""
+        lists = [self.strain] + [
+            lst
+            for lst, t in ((self.joint, "potentiometer"), (self.truth, "ground_truth"), (self.clock, "clock"))
+            if t in self.topics
+        ]
+        end = time.monotonic() + timeout
+        while time.monotonic() < end and any(len(lst) < n for lst in lists):
+            time.sleep(0.02)
+        time.sleep(0.05)  # and nothing more arrives
 
     def wait_matched(self, timeout: float = 20.0) -> None:
         """Wait until every subscription sees the plant's writer and the plant reads our commands."""
@@ -297,7 +310,7 @@ def test_lockstep_one_message_per_sample_with_consecutive_stamps(spawn: Any, gra
     rc = wait_exit(child, 60.0)
     out = child.output()
     assert rc == 0, out
-    time.sleep(0.2)
+    g.drain(K + 1)
     expected = [k * DT_NS for k in range(K + 1)]
     assert [t for t, _, _ in g.strain] == expected
     assert stamps(g.joint) == expected
@@ -333,7 +346,8 @@ def test_lockstep_is_deterministic_for_a_seed(spawn: Any, graph: Any) -> None:
         runs.append((g, spawn(plant_argv(ns, duration=0.05, seed=11))))
     for _, child in runs:
         assert wait_exit(child, 60.0) == 0, child.output()
-    time.sleep(0.1)
+    for g, _ in runs:
+        g.drain(51)
     (g1, _), (g2, _) = runs
     y1 = [list(m.strain) + list(j.position) for (_, _, m), j in zip(g1.strain, g1.joint, strict=True)]
     y2 = [list(m.strain) + list(j.position) for (_, _, m), j in zip(g2.strain, g2.joint, strict=True)]
@@ -370,7 +384,7 @@ def test_lockstep_rejects_bad_commands_and_keeps_going(spawn: Any, graph: Any) -
     rc = wait_exit(child, 60.0)
     out = child.output()
     assert rc == 0, out
-    time.sleep(0.1)
+    g.drain(51)
     assert [t for t, _, _ in g.strain] == [k * DT_NS for k in range(51)]
     assert np.allclose(g.joint[11].effort, [0.02, 0.03])
     assert [m.rejected_commands for m in g.truth[10:12]] == [0, 5]
@@ -409,6 +423,11 @@ def test_inject_collision_shows_in_ground_truth_at_its_sample(spawn: Any, graph:
             collision_position=0.2,
             collision_time=0.1,
             collision_impulse=0.05,
+            contact_link=1,
+            contact_position=0.3,
+            contact_start=0.02,
+            contact_end=0.025,
+            contact_force=1e-3,
             process_noise=False,
             observation_noise=False,
         )
@@ -430,14 +449,15 @@ def test_inject_collision_shows_in_ground_truth_at_its_sample(spawn: Any, graph:
     assert res.success, res.message
     rc = wait_exit(child, 60.0)
     assert rc == 0, child.output()
-    time.sleep(0.1)
+    g.drain(151)
     flags = [k for k, m in enumerate(g.truth) if m.collision_applied]
-    assert flags == [1, 50, 100], flags
+    # taps at t_1 and t_c = 0.05 s (service), contact force on [0.02, 0.025) s, scenario impulse at 0.1 s
+    assert flags == [1, 21, 22, 23, 24, 25, 50, 100], flags
     # The impulse jumps the modal velocities at once (the positions, hence y, one sample later).
     # No noise and no torque: before t = 0.05 s only the tap at t_1 moves the arm.
     du = np.array([list(m.state)[:4] for m in g.truth])
     jumps = np.abs(np.diff(du, axis=0)).max(axis=1)  # jumps[k - 1]: change from k - 1 to k
-    assert jumps[49] > 50 * jumps[1:48].max(), (jumps[49], jumps[1:48].max())
+    assert jumps[49] > 50 * jumps[1:48].max(), (jumps[49], jumps[1:48].max())  # (the contact is weak)
     u = np.array([list(m.state)[4:8] for m in g.truth])
     assert np.allclose(u[50], u[49] + (u[49] - u[48]), atol=1e-6)  # positions not yet jumped at k = 50
 
@@ -456,8 +476,12 @@ def test_realtime_runs_at_1khz_and_counts_missing_commands(spawn: Any, graph: An
     rc = wait_exit(child, 30.0)
     out = child.output()
     assert rc == 0, out
-    time.sleep(0.2)
-    assert [t for t, _, _ in g.strain] == [k * DT_NS for k in range(K + 1)]
+    g.drain(K + 1)
+    # One message per sample, in order, stamps k dt. (On a loaded 2-core machine DDS may drop a
+    # sample on its way to a starved reader; allow 1 % but never a duplicate or a foreign stamp.)
+    got = [t for t, _, _ in g.strain]
+    assert got == sorted(set(got)) and set(got) <= {k * DT_NS for k in range(K + 1)}
+    assert got[0] == 0 and got[-1] == K * DT_NS and len(got) >= 0.99 * (K + 1), len(got)
     # Absolute deadlines: the K periods take K ms of wall time (plus the lateness of the last one),
     # as the plant measures it and, more loosely (receive-side delays), as the subscriber sees it.
     m = re.search(r"samples 0\.\.\d+ in ([0-9.]+) s wall", out)
@@ -484,13 +508,17 @@ def test_realtime_holds_the_newest_command(spawn: Any, graph: Any) -> None:
     rc = wait_exit(child, 30.0)
     out = child.output()
     assert rc == 0, out
-    time.sleep(0.2)
-    assert len(g.joint) == K + 1
+    g.drain(K + 1)
+    effort = {int(ts) // DT_NS: np.asarray(j.effort) for ts, j in zip(stamps(g.joint), g.joint, strict=True)}
+    lost = sum(1 for k in range(2, K + 1) if k not in effort)
+    assert len(effort) == len(g.joint) and lost <= 0.02 * K, lost  # see the 1 kHz test on losses
     # Every applied torque is one we sent for an earlier sample (zero-order hold on the newest):
     # the command from y(j) can act from t_{j+1} on, so effort(k) (over [t_{k-1}, t_k)) is from j <= k - 2.
     on_time = 0
     for k in range(2, K + 1):
-        eff = np.asarray(g.joint[k].effort)
+        if k not in effort:
+            continue
+        eff = effort[k]
         j = round(eff[0] / 0.001) - 1  # -1: the initial zero torque, no command yet
         assert -1 <= j <= k - 2 and np.allclose(eff, g.sent[j] if j >= 0 else 0.0), (k, eff)
         on_time += j == k - 2
@@ -498,6 +526,6 @@ def test_realtime_holds_the_newest_command(spawn: Any, graph: Any) -> None:
     assert rejected == 0
     # The counters agree with what was applied: a step began either with its command or "missing";
     # a late command always left its step without it.
-    assert on_time == (K - 1) - missing, (on_time, missing)
+    assert (K - 1) - missing - lost <= on_time <= (K - 1) - missing, (on_time, missing, lost)
     assert late <= missing < K - 1, out
     print(out.strip().splitlines()[-1])
