@@ -30,9 +30,11 @@ second signal stops at once), then writes the last chunk, the ``rosbag2`` metada
 record, summary, footer and ``metadata.yaml``, and exits 0. After SIGKILL the bag
 holds every flushed chunk; ``flexarm_tools.bag.recover(DIR)`` rewrites it complete.
 
-QoS: reliable, keep last ``--depth`` (1000), volatile, for every topic (the contract's
-QoS; the plant publishes ``/clock`` with it too); a topic on which a best-effort publisher
-appears is subscribed again best effort (the graph is checked every 0.5 s). Messages
+QoS: reliable, transient local, keep last ``--depth`` (1000) for every topic (the
+contract's DATA_QOS; the plant publishes ``/clock`` with it too; transient local also
+delivers the samples a publisher sent just before the match). A topic on which a
+publisher offers only best effort or only volatile durability is subscribed again with
+that (the graph is checked every 0.25 s; what it sent before is lost). Messages
 missing between the first and the last received of a publisher (gaps in the publication
 sequence numbers) are counted, logged and written to the bag's ``custom_data``
 (``flexarm.sequence_gaps``).
@@ -63,14 +65,14 @@ from . import msgdefs
 from .bagwriter import BagWriter
 from .contract import CLOCK_TOPIC, CONTRACT_TYPES, DEFAULT_NAMESPACE, contract_topics, join_topic
 
-#: Messages one callback takes from its subscription's queue at most (fairness between topics).
+#: Messages one poll takes from one subscription at most (fairness between topics).
 DRAIN_MAX = 2000
 #: After SIGINT/SIGTERM the recorder goes on taking messages until none came for
 #: STOP_QUIET_S, for STOP_GRACE_S at most (a second signal stops at once).
 STOP_QUIET_S = 0.2
 STOP_GRACE_S = 2.0
 #: How often the graph is checked for new topic types and best-effort publishers (s).
-GRAPH_CHECK_S = 0.5
+GRAPH_CHECK_S = 0.25
 
 
 @dataclass
@@ -211,6 +213,7 @@ def make_recorder_node(cfg: RecorderConfig, context: Any = None) -> Any:
             self._stamped: dict[str, bool] = {}
             self._types: dict[str, str] = {}
             self._best_effort: dict[str, bool] = {}
+            self._volatile: dict[str, bool] = {}
             self._pending: dict[str, None] = {}
             # per (topic, publisher gid): [first, last, count] of publication sequence numbers
             self._seq: dict[tuple[str, bytes], list[int]] = {}
@@ -241,18 +244,23 @@ def make_recorder_node(cfg: RecorderConfig, context: Any = None) -> Any:
                 )
                 os.replace(tmp, cfg.ready_file)
 
-        def _subscribe(self, topic: str, typ: str, best_effort: bool = False) -> None:
-            """Subscribe ``topic`` raw, reliable (the contract's QoS) unless ``best_effort``."""
+        def _subscribe(self, topic: str, typ: str, best_effort: bool = False, volatile: bool = False) -> None:
+            """Subscribe ``topic`` raw, keep last ``depth``.
+
+            Reliable and transient local (the contract's DATA_QOS) unless ``best_effort`` /
+            ``volatile`` (a publisher offers only that).
+            """
             cls = message_class(typ)
             self._stamped[topic] = cfg.log_time == "stamp" and msgdefs.stamp_kind(typ) is not None
             msgdefs.full_definition(typ)  # a missing definition fails now, not at the first message
             self._types[topic] = typ
             self._best_effort[topic] = best_effort
+            self._volatile[topic] = volatile
             qos = QoSProfile(
                 history=HistoryPolicy.KEEP_LAST,
                 depth=cfg.depth,
                 reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
-                durability=DurabilityPolicy.VOLATILE,
+                durability=DurabilityPolicy.VOLATILE if volatile else DurabilityPolicy.TRANSIENT_LOCAL,
             )
             self._subs[topic] = self.create_subscription(
                 cls, topic, _never_called, qos, callback_group=self._polled, raw=True
@@ -284,7 +292,7 @@ def make_recorder_node(cfg: RecorderConfig, context: Any = None) -> Any:
                 self._record(topic, taken[0], taken[1])
 
         def _check_graph(self) -> None:
-            """Subscribe topics whose type appeared; go best effort where a publisher is."""
+            """Subscribe topics whose type appeared; weaken the QoS where a publisher needs it."""
             if self._pending:
                 graph = dict(self.get_topic_names_and_types())
                 for topic in list(self._pending):
@@ -294,14 +302,16 @@ def make_recorder_node(cfg: RecorderConfig, context: Any = None) -> Any:
                         self._subscribe(topic, msgdefs.normalize_type(types[0]))
                         self.get_logger().info(f"recording {topic} ({types[0]})")
             for topic in list(self._subs):
-                if self._best_effort[topic]:
-                    continue
                 infos = self.get_publishers_info_by_topic(topic)
-                if any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos):
-                    self.get_logger().warning(f"{topic}: a publisher is best effort; subscribing best effort")
+                be = any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos)
+                vol = any(i.qos_profile.durability == DurabilityPolicy.VOLATILE for i in infos)
+                if (be and not self._best_effort[topic]) or (vol and not self._volatile[topic]):
+                    be, vol = be or self._best_effort[topic], vol or self._volatile[topic]
+                    what = ", ".join(x for x, on in (("best effort", be), ("volatile", vol)) if on)
+                    self.get_logger().warning(f"{topic}: a publisher offers only {what}; subscribing so")
                     self._drain(topic, self._subs[topic])
                     self.destroy_subscription(self._subs.pop(topic))
-                    self._subscribe(topic, self._types[topic], best_effort=True)
+                    self._subscribe(topic, self._types[topic], best_effort=be, volatile=vol)
 
         def _record(self, topic: str, data: bytes, info: dict[str, Any]) -> None:
             recv = int(info.get("received_timestamp") or 0) or time.time_ns()

@@ -9,6 +9,7 @@ Usage::
         [--wait-timeout S] [--settle S] [--lockstep TOPIC] [--lockstep-timeout S]
         [--ros-args ...]
 
+Publishers: reliable, transient local (the contract's DATA_QOS), keep last 1000.
 Messages go out as the recorded serialized CDR (``Publisher.publish(bytes)``), never
 deserialized, in log-time order (stable: equal times keep the recorded order). ``--rate``
 scales the recorded timing (2 = twice as fast); ``--rate 0`` publishes as fast as
@@ -23,10 +24,13 @@ default: detected from the contract topic names) to another.
 Start: the replay waits until every replayed topic has at least
 ``--wait-for-subscribers`` subscriptions (default 1; 0: don't wait) for at most
 ``--wait-timeout`` s (then it exits 3 without publishing), then ``--settle`` s more.
-``--lockstep TOPIC`` (e.g. ``state_estimate``) waits after each group until a message
-stamped at least that group's time arrives on TOPIC, so a slow consumer loses nothing
-(exit 4 if none comes within ``--lockstep-timeout`` s). At the end it waits until the
-reliable publishers' data are acknowledged (5 s at most) and exits 0.
+``--lockstep TOPIC`` waits after each group until a message stamped at least that
+group's time arrives on TOPIC, so a slow consumer loses nothing (exit 4 if none comes
+within ``--lockstep-timeout`` s, default 30: the first UKF step may compile numba code).
+For the hardware-swap run use ``--lockstep torque_command``: it paces ukf *and* smc
+(with ``state_estimate`` the smc is not paced and drops estimates when it falls behind).
+At the end it waits until the reliable publishers' data are acknowledged (5 s at most)
+and exits 0.
 """
 
 from __future__ import annotations
@@ -147,7 +151,9 @@ def parse_args(argv: Sequence[str]) -> tuple[argparse.Namespace, list[str]]:
     p.add_argument("--wait-timeout", type=float, default=10.0, help="s to wait for them (default 10)")
     p.add_argument("--settle", type=float, default=0.2, help="s to wait once they are there (default 0.2)")
     p.add_argument("--lockstep", default=None, help="wait after each group for an echo on this topic")
-    p.add_argument("--lockstep-timeout", type=float, default=5.0, help="s to wait for each echo (default 5)")
+    p.add_argument(
+        "--lockstep-timeout", type=float, default=30.0, help="s to wait for each echo (default 30)"
+    )
     return p.parse_args(own), ros
 
 
@@ -197,7 +203,15 @@ def _replay(
     rclpy.init(args=["flexarm_replay", *ros_args])
     signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
     node = rclpy.create_node("flexarm_replay")
+    # the contract's DATA_QOS (transient local) with a deeper history: matches volatile and
+    # transient-local readers alike
     qos = QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=1000,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+    echo_qos = QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
         depth=1000,
         reliability=ReliabilityPolicy.RELIABLE,
@@ -217,7 +231,7 @@ def _replay(
         if a.lockstep:
             target = remap(join_topic(bag_ns, a.lockstep), bag_ns, a.namespace)
             typ = CONTRACT_TYPES.get(a.lockstep.rsplit("/", 1)[-1], "flexarm_msgs/msg/StateEstimate")
-            node.create_subscription(_message_class(typ), target, echo.callback, qos, raw=True)
+            node.create_subscription(_message_class(typ), target, echo.callback, echo_qos, raw=True)
         spinner.start()
         waited = [p for p in pubs.values()] + ([clock_pub] if clock_pub is not None else [])
         if a.wait_for_subscribers > 0:

@@ -5,9 +5,10 @@
 Waits until every publisher has at least one subscription (so nothing is lost to
 discovery), publishes sample k = 0..N-1 every ``--period`` seconds (0: as fast as
 possible) and writes ``--log`` (JSON: topic counts, per-sample publish wall times) at the
-end. Every topic is reliable with a history of ``--depth`` (default 1000, so that DDS can
-always repair a loss on a loaded machine); ``--clock-best-effort`` publishes ``/clock``
-best effort instead.
+end. Every topic is reliable and transient local like the contract's DATA_QOS, with a
+history of ``--depth`` (default 1000, so that DDS can always repair a loss on a loaded
+machine); ``--clock-best-effort`` publishes ``/clock`` best effort and volatile instead
+(like rclpy's ClockQoS).
 One CollisionEvent is published, at k = N // 2.
 """
 
@@ -21,7 +22,7 @@ import time
 import rclpy
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PointStamped
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -134,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     rclpy.init()
     node = rclpy.create_node("synthetic_publisher")
-    data_qos = QoSProfile(depth=a.depth)
+    data_qos = QoSProfile(depth=a.depth, durability=DurabilityPolicy.TRANSIENT_LOCAL)
     clock_qos = (
         QoSProfile(depth=a.depth, reliability=ReliabilityPolicy.BEST_EFFORT)
         if a.clock_best_effort

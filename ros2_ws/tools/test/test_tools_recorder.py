@@ -99,6 +99,7 @@ def test_sigint_finishes_bag_with_exact_counts(procs, tmp_path: Path) -> None:
     qos = {t["name"]: t["offered_qos_profiles"] for t in d["topics"]}
     assert qos["/clock"][0]["reliability"] == "reliable"
     assert qos["/flexarm/strain"][0]["reliability"] == "reliable"
+    assert qos["/flexarm/strain"][0]["durability"] == "transient_local"
     assert "flexarm.sequence_gaps" not in (meta["custom_data"] or {})
     assert "WARNING" not in rec.output()
 
@@ -171,13 +172,14 @@ def test_best_effort_clock_is_recorded(procs, tmp_path: Path) -> None:
     time.sleep(0.3)
     rec.signal(signal.SIGTERM)
     assert rec.wait(15) == 0, rec.output()
-    assert "/clock: a publisher is best effort" in rec.output()
+    assert "/clock: a publisher offers only best effort, volatile; subscribing so" in rec.output()
     d = bag.info(out)
     counts = {t["name"]: t["count"] for t in d["topics"]}
     assert counts["/flexarm/strain"] == 200
     assert 150 <= counts["/clock"] <= 200  # best effort: no repair of a loss
     qos = {t["name"]: t["offered_qos_profiles"] for t in d["topics"]}
     assert qos["/clock"][0]["reliability"] == "best_effort"
+    assert qos["/clock"][0]["durability"] == "volatile"
     # --log-time receive: log time = publish time = receive time
     assert all(m.log_time == m.publish_time > 10**18 for m in bag.read_messages(out))
 
@@ -192,6 +194,7 @@ def test_untyped_topic_subscribed_when_discovered(procs, tmp_path: Path) -> None
     rec.signal(signal.SIGINT)
     assert rec.wait(15) == 0, rec.output()
     assert "recording /flexarm/note (std_msgs/msg/String)" in rec.output()
+    assert "/flexarm/note: a publisher offers only volatile; subscribing so" in rec.output()
     notes = [(m.msgtype, msg.data) for m, msg in bag.read_decoded(out, ["/flexarm/note"])]
     assert notes == [("std_msgs/msg/String", f"note {i}") for i in range(20)]
 
