@@ -186,6 +186,12 @@ def test_replay_drives_the_estimator_like_the_simulator(collision_run, tmp_path)
                 "strain",
                 "potentiometer",
                 "--clock",
+                # as fast as the graph answers: the next sample goes out once the
+                # controller answered the previous one (as the plant does in lockstep)
+                "--rate",
+                "0",
+                "--lockstep",
+                "torque_command",
             ],
             env=_env(domain),
             capture_output=True,
