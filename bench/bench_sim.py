@@ -5,8 +5,11 @@
 * Plant (noise on, zero torque, one impulse) for N = 2 and N = 6: simulated seconds per wall
   second, with the RK4 sub-steps per 1 ms sample needed for stability (|lambda| dt < 2.8).
 * One ``model.step`` on a (25, n) batch of states (the UKF's 2n+1 sigma points for N = 2;
-  for N = 4 the UKF would use 2n+1 = 41, both batch sizes are shown) for N = 2 and N = 4:
+  for N = 4 the UKF would use 2n+1 = 41, both batch sizes are shown) and on one state (the
+  plant) for N = 2 and N = 4, through the compiled numba path and the numpy path side by side:
   median and p99 of the wall time per call, plus the CPU time (less sensitive to other load).
+* Start-up cost of the compiled path in fresh processes: first call with an empty numba cache
+  (compile, in a temporary NUMBA_CACHE_DIR) and with the cache on disk (load).
 * Energy drift of the undamped, unforced arm over 10 s (RK4 numerical dissipation).
 
 Run: ``source ros2_ws/activate && python bench/bench_sim.py`` (figures only, no pass/fail).
@@ -16,7 +19,9 @@ from __future__ import annotations
 
 import argparse
 import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -34,6 +39,7 @@ from flexarm_sim.core.simulation import Impulse, Plant  # noqa: E402
 def bench_plant(n_modes: int, seconds: float) -> None:
     """Print simulated seconds per wall second of the Plant (noise on, one impulse)."""
     m = FlexArmModel(load_params(), n_modes)
+    fast = m.warmup()  # load / compile the numba kernels outside the timing
     sub = m.stable_substeps()
     plant = Plant(m, seed=0, substeps=sub)
     plant.reset(m.state(theta=(0.60, -0.72)))
@@ -46,36 +52,82 @@ def bench_plant(n_modes: int, seconds: float) -> None:
         plant.step(f)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     print(
-        f"plant N={n_modes}: max stable RK4 step {m.max_stable_dt() * 1e3:.3f} ms -> {sub} substep(s) per "
+        f"plant N={n_modes} ({'numba' if fast else 'numpy'}): max stable RK4 step "
+        f"{m.max_stable_dt() * 1e3:.3f} ms -> {sub} substep(s) per "
         f"{m.dt * 1e3:g} ms sample; {seconds:g} s simulated in {wall:.2f} s wall ({cpu:.2f} s CPU): "
         f"{seconds / wall:.2f} simulated s per wall s ({wall / K * 1e6:.0f} us per sample)"
     )
 
 
 def bench_step(n_modes: int, batch: int, reps: int) -> None:
-    """Print median / p99 of one batched model.step call."""
+    """Print median / p99 of one batched model.step call, compiled (numba) and numpy path alternating."""
     m = FlexArmModel(load_params(), n_modes)
+    fast = m.warmup()
     rng = np.random.default_rng(0)
     V = np.zeros((batch, m.n_state))
     V[:, m.idx_theta] = [0.6, -0.72] + 1e-3 * rng.standard_normal((batch, 2))
     V[:, m.idx_u] = 1e-4 * rng.standard_normal((batch, 2 * n_modes))
     V[:, m.idx_du] = 1e-3 * rng.standard_normal((batch, 2 * n_modes))
+    if batch == 1:
+        V = V[0]
     f = np.array([0.05, -0.02])
-    for _ in range(50):
-        m.step(V, f)
-    wall = np.empty(reps)
-    cpu = np.empty(reps)
-    for i in range(reps):
-        t0, c0 = time.perf_counter_ns(), time.process_time_ns()
-        m.step(V, f)
-        wall[i], cpu[i] = time.perf_counter_ns() - t0, time.process_time_ns() - c0
-    wall /= 1e3
-    cpu /= 1e3
+    fk = m._fk
+    paths = {"numba": fk, "numpy": None} if fast else {"numpy": None}
+    wall = {p: np.empty(reps) for p in paths}
+    cpu = {p: np.empty(reps) for p in paths}
+    for k in paths.values():
+        m._fk = k
+        for _ in range(50):
+            m.step(V, f)
+    block = 50  # interleaved in blocks, so that both paths see the same background load
+    for i0 in range(0, reps, block):
+        for p, k in paths.items():
+            m._fk = k
+            for i in range(i0, min(i0 + block, reps)):
+                t0, c0 = time.perf_counter_ns(), time.process_time_ns()
+                m.step(V, f)
+                wall[p][i], cpu[p][i] = time.perf_counter_ns() - t0, time.process_time_ns() - c0
+    m._fk = fk
     kernel = "modal" if m._mkernel is not None else "block"
-    print(
-        f"model.step N={n_modes} batch={batch} ({kernel} kernel): median {np.median(wall):.1f} us, "
-        f"p99 {np.percentile(wall, 99):.1f} us wall; CPU median {np.median(cpu):.1f} us"
+    for p in paths:
+        w, c = wall[p] / 1e3, cpu[p] / 1e3
+        name = "numba" if p == "numba" else f"numpy, {kernel} kernel"
+        print(
+            f"model.step N={n_modes} batch={batch} ({name}): median {np.median(w):.1f} us, "
+            f"p99 {np.percentile(w, 99):.1f} us wall; CPU median {np.median(c):.1f} us"
+        )
+
+
+def bench_compile(n_modes: int) -> None:
+    """Print the first-call cost of the compiled path in fresh processes: empty cache vs cache on disk."""
+    code = (
+        "import time, numpy as np\n"
+        "from flexarm_sim.core.model import FlexArmModel\n"
+        "from flexarm_sim.core.params import load_params\n"
+        f"m = FlexArmModel(load_params(), {n_modes})\n"
+        "t0 = time.perf_counter(); m.step(np.zeros(m.n_state)); t1 = time.perf_counter()\n"
+        "m.warmup(); t2 = time.perf_counter()\n"
+        "print(f'{t1 - t0:.2f} {t2 - t1:.2f}')\n"
     )
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(ROOT / "flexarm_sim"), os.environ.get("PYTHONPATH", "")]),
+    }
+    with tempfile.TemporaryDirectory() as tmp:
+        rows = []
+        for label in ("empty cache (compile)", "cache on disk (load)"):
+            r = subprocess.run(
+                [sys.executable, "-c", code],
+                env={**env, "NUMBA_CACHE_DIR": tmp},
+                capture_output=True,
+                text=True,
+            )
+            if r.returncode != 0:
+                print(f"compile N={n_modes}: failed: {r.stderr.strip().splitlines()[-1:]}")
+                return
+            step_s, rest_s = r.stdout.split()
+            rows.append(f"{label}: first model.step {step_s} s (+ rhs kernel {rest_s} s)")
+    print(f"compiled path N={n_modes}, fresh process: " + "; ".join(rows))
 
 
 def bench_energy() -> None:
@@ -113,7 +165,9 @@ def main() -> int:
     print(f"locked joints {np.round(m2.natural_frequencies(locked_joints=True), 2)}")
     for n in (2, 6):
         bench_plant(n, args.seconds)
-    for n, b in ((2, 25), (4, 25), (4, 41)):
+    for n in (2, 4):
+        bench_compile(n)
+    for n, b in ((2, 25), (2, 1), (4, 25), (4, 41), (4, 1)):
         bench_step(n, b, args.reps)
     if args.energy:
         bench_energy()

@@ -146,6 +146,15 @@ def test_shapes_broadcasting_and_dtypes():
     vi[-2:] = (1, 2)
     np.testing.assert_array_equal(m.step(vi, [1, 0]), m.step(vi.astype(float), [1.0, 0.0]))
     np.testing.assert_array_equal(m.step(list(V[2]), list(f[2])), out[2])
+    # Read-only input (np.frombuffer, broadcast views) reuses the compiled code (no new specialization).
+    rk4 = m._fk[0]
+    n_sig = len(rk4.signatures)
+    Vr, fr = V.copy(), f[0].copy()
+    Vr.flags.writeable = False
+    fr.flags.writeable = False
+    np.testing.assert_array_equal(m.step(Vr, fr), m.step(V, f[0]))
+    np.testing.assert_array_equal(m.step(V, np.broadcast_to(f[0], (25, 2))), m.step(V, f[0]))
+    assert len(rk4.signatures) == n_sig
     # The input is not modified and the output is a new array.
     V0 = V.copy()
     out2 = m.step(V, f)

@@ -1,6 +1,12 @@
 # Copyright 2026 flexarm developers
 # SPDX-License-Identifier: Apache-2.0
-"""Assumed-modes model of the simplified two-link flexible arm (Fig. 2, eqs. 1-13), plain numpy.
+"""Assumed-modes model of the simplified two-link flexible arm (Fig. 2, eqs. 1-13).
+
+numpy throughout; ``rhs`` and ``step`` of real float64 states without ``external`` forces run
+the compiled numba kernels of ``_fast`` (same equations, LDL^T solve, fused RK4), falling back
+to numpy for complex input (complex-step derivatives), ``external`` forces, or when numba is
+unavailable or disabled (environment variable FLEXARM_SIM_NO_NUMBA=1). ``warmup()`` compiles
+or loads them up front (a few seconds the first time, ~0.3 s from numba's on-disk cache).
 
 Generalized coordinates q = (u_11..u_1N, u_21..u_2N, theta1, theta2), theta2 absolute;
 state v of eq. (11) = [du_1, du_2, u_1, u_2, dtheta1, dtheta2, theta1, theta2].
@@ -453,7 +459,7 @@ class FlexArmModel:
         self._fk = (fast.rk4_batch, fast.rhs_batch, P)
         return self._fk
 
-    def _fast(
+    def _compiled(
         self, v: ArrayLike, f: ArrayLike | None, h: float | None = None, substeps: int = 1
     ) -> NDArray | None:
         """Run the compiled kernel: ``substeps`` RK4 steps of h (s), or the right-hand side if h is None.
@@ -479,6 +485,8 @@ class FlexArmModel:
             return None
         shape = shape[:-1]
         V = np.ascontiguousarray(v.reshape(-1, n))
+        if not V.flags.writeable:  # a read-only array would need its own compiled specialization
+            V = V.copy()
         if f is None:
             F = self._f0
         else:
@@ -501,6 +509,8 @@ class FlexArmModel:
             else:
                 return None
             F = np.ascontiguousarray(F)
+            if not F.flags.writeable:
+                F = F.copy()
         out = np.empty(V.shape)
         if h is None:
             fk[1](V, F, fk[2], self._ntag, out)  # _fast.rhs_batch
@@ -516,7 +526,7 @@ class FlexArmModel:
         ``FLEXARM_SIM_NO_NUMBA`` environment variable).
         """
         v = np.zeros(self.n_state)
-        return self._fast(v, None) is not None and self._fast(v, None, self.dt) is not None
+        return self._compiled(v, None) is not None and self._compiled(v, None, self.dt) is not None
 
     # ------------------------------------------------------------------ numpy path
     def _prep(self, v: ArrayLike, f: ArrayLike | None) -> tuple[NDArray, NDArray, tuple[int, ...]]:
@@ -535,7 +545,7 @@ class FlexArmModel:
         Returns (..., n_state). Real input without ``external`` goes through the compiled path.
         """
         if not external:
-            out = self._fast(v, f)
+            out = self._compiled(v, f)
             if out is not None:
                 return out
         VT, QT, shape = self._prep(v, f)
@@ -558,7 +568,7 @@ class FlexArmModel:
         """
         h = (self.dt if dt is None else float(dt)) / int(substeps)
         if not external:
-            out = self._fast(v, f, h, int(substeps))
+            out = self._compiled(v, f, h, int(substeps))
             if out is not None:
                 return out
         VT, QT, shape = self._prep(v, f)
