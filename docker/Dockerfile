@@ -27,6 +27,8 @@ RUN apt-get update \
 # Ubuntu marks its Python as externally managed (PEP 668); the image is single-purpose.
 RUN pip3 install --no-cache-dir --break-system-packages \
         filterpy==2.0.0 \
+        numba==0.68.1 \
+        llvmlite==0.50.0 \
         control==0.10.2 \
         sympy==1.14.0 \
         mpmath==1.3.0 \

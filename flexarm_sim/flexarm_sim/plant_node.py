@@ -313,6 +313,9 @@ class PlantNode(Node):
                 raise ConfigError(f"params_file: {str(exc).split(': ', 1)[-1]}") from None
             raise ConfigError(f"{ARM_PREFIX}{exc}") from None
         self.model = FlexArmModel(self.params, n_modes=cfg.modes)
+        # Compile (or load from cache) the core's fast kernels now, not in the first sample.
+        warmup = getattr(self.model, "warmup", None)
+        self.compiled_core = bool(warmup()) if callable(warmup) else False
         self.plant = Plant(
             self.model,
             seed=cfg.seed,
@@ -398,7 +401,8 @@ class PlantNode(Node):
         self._rt_lateness = np.zeros(self._last_k + 1)
         self.get_logger().info(
             f"{cfg.mode}, dt = {cfg.dt} s, K = {self._last_k} samples ({cfg.duration} s), N = {cfg.modes}, "
-            f"seed {cfg.seed}, noise process={cfg.process_noise} observation={cfg.observation_noise}; "
+            f"seed {cfg.seed}, noise process={cfg.process_noise} observation={cfg.observation_noise}, "
+            f"core {'compiled' if self.compiled_core else 'numpy'}; "
             + (
                 f"starts when {self.resolve_topic_name(TOPICS['torque_command'])} has a publisher and "
                 f"{self.resolve_topic_name(TOPICS['strain'])} {cfg.min_subscribers} subscriber(s)"
