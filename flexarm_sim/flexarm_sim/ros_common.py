@@ -19,7 +19,9 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-#: QoS of every data topic of the contract: reliable, keep last 100, transient local.
+#: QoS of every data topic of the contract: reliable, keep last 1000 (1 s at 1 kHz, so a
+#: reader that falls behind for a moment, e.g. the recorder on a busy machine, loses
+#: nothing), transient local.
 #: Transient local closes the start-up race of discovery: a reader matched a moment
 #: after the writer published (e.g. the plant's command subscription seeing the smc's
 #: writer before the smc's writer sees it) still receives the writer's last samples,
@@ -28,7 +30,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 DATA_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     history=HistoryPolicy.KEEP_LAST,
-    depth=100,
+    depth=1000,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
@@ -162,7 +164,12 @@ def run_nodes(
     ex = None
     try:
         for factory in node_factories:
-            nodes.append(factory())
+            try:
+                nodes.append(factory())
+            except Exception:
+                if rclpy.ok():
+                    raise
+                return 0  # SIGINT/SIGTERM arrived while the node was being built: a clean stop
         ex = make_executor(executor)
         for n in nodes:
             ex.add_node(n)

@@ -279,7 +279,9 @@ def run(args: argparse.Namespace) -> int:
     min_subs = 1 + (1 if record_dir else 0)
     params = node_parameters(sc, autostart=False, min_subscribers=min_subs)
     params_file = write_params_file(params, work / "params.yaml")
-    shutil.copy(params_file, log_dir.parent / f"{log_dir.name}-params.yaml") if record_dir else None
+    if record_dir is not None:
+        record_dir.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(params_file, record_dir.parent / f"{record_dir.name}.params.yaml")
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
