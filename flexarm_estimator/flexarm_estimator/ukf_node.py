@@ -63,6 +63,11 @@ class UkfNode(Node):
         s = self.settings
         self.estimator = build_estimator(s)
         self.model = self.estimator.ukf.model
+        # Compile (or load from numba's cache) the model kernel now, not at the first sample:
+        # an empty cache costs seconds, longer than the plant's lockstep command timeout.
+        warmup = getattr(self.model, "warmup", None)
+        if callable(warmup):
+            warmup()
         self.dt_ns = dt_to_ns(self.model.dt)
         self.assembler = SampleAssembler(self.dt_ns)
         self.rejected: dict[str, int] = {}
