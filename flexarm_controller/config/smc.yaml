@@ -5,21 +5,28 @@
   ros__parameters:
     # Weights of the cost functional (48): Q = diag{Theta1, Theta3, Theta2, Theta4, q9, q11, q10, q12}
     # Theta1 = q1 I + q3 Psi1 (du1), Theta2 = q2 I + q4 Psi1 (u1),
-    # Theta3 = q5 I + q7 Psi2 (du2), Theta4 = q6 I + q8 Psi2 (u2); q9/q11 joint-rate errors, q10/q12 angle errors
+    # Theta3 = q5 I + q7 Psi2 (du2), Theta4 = q6 I + q8 Psi2 (u2); q9/q11 joint-rate errors, q10/q12 angle errors.
+    # Paper (section 6.1): q1..q12 = 50, 1000, 500, 10, 500, 1000, 500, 10, 10, 5000, 10, 5000, F = 1, delta = 0.5.
+    # Those values do not track here (37 mm RMS without noise; the sampled loop is unstable, spectral radius 11.6):
+    # with the modes normalised to (1/l) int phi^2 = 1, Psi_i = l diag(beta^4) reaches 4e4 1/m^3, so the
+    # curvature terms dominate Q and the sliding surface (joint errors decay at 2.8 1/s on it), and F/delta = 2
+    # puts the reaching dynamics sigma' = -(F/delta) S B_e sigma at 5e3..1.2e4 1/s, beyond 1/dt. Defaults below
+    # (issue #5 report): curvature weights q3, q4, q7, q8 x 1e-3, angle weights q10, q12 x 100, F/delta = 1
+    # (reaching rates 195 and 378 1/s). Set the paper's values back to reproduce the failure.
     q1: 50.0
     q2: 1000.0
-    q3: 500.0
-    q4: 10.0
+    q3: 0.5
+    q4: 0.01
     q5: 500.0
     q6: 1000.0
-    q7: 500.0
-    q8: 10.0
+    q7: 0.5
+    q8: 0.01
     q9: 10.0
-    q10: 5000.0
+    q10: 500000.0
     q11: 10.0
-    q12: 5000.0
-    F: 1.0                 # nonlinear gain of eq. (53), N m; sign must match S B_e (eq. 51)
-    delta: 0.5             # boundary-layer constant delta > 0 of eq. (53), units of sigma
+    q12: 500000.0
+    F: 1.0                 # nonlinear gain of eq. (53), N m; sign must match S B_e (eq. 51): S B_e > 0 -> F > 0
+    delta: 1.0             # boundary-layer constant delta > 0 of eq. (53), units of sigma (paper: 0.5)
     torque_limit: [5.0, 5.0]   # |tau1|, |tau2| limits, N m (commands are clipped and counted)
     modes: 2               # N, modes per link of the model the design uses (must match the estimator)
     arm_params_file: ""    # arm parameter YAML for flexarm_sim.load_params ("" = flexarm_sim's default)
@@ -41,4 +48,4 @@
     resume_from: "reference"       # "reference": re-plan from the held point (continuous); "tip": from the estimated tip
     min_replan_time: 0.5   # s, shortest duration of a re-planned segment after resume
     watchdog_timeout: 0.02 # s of wall time without a valid estimate before the safe state (zero torque)
-    collision_sync_timeout: 0.01   # s of wall time an estimate whose detector just fired waits for its collision event
+    collision_sync_timeout: 0.005  # s of wall time an estimate whose detector just fired waits for its collision event

@@ -82,6 +82,11 @@ class SmcNode(Node):
         self.n = int(self.model.n_state)
         self.dt_ns = dt_to_ns(self.model.dt)
         self._check_initial_angles()
+        if self.ctrl.sampled_radius >= 1.0:
+            self.get_logger().warning(
+                f"gains: the sampled loop of eq. (53) linearised at sigma = 0 has spectral radius "
+                f"{self.ctrl.sampled_radius:.3f} >= 1 at dt = {self.model.dt} s (reduce F/delta or q)"
+            )
 
         self.pub_cmd = self.create_publisher(TorqueCommand, TOPICS["torque_command"], DATA_QOS)
         self.pub_ref = self.create_publisher(PointStamped, TOPICS["reference"], DATA_QOS)
@@ -107,7 +112,8 @@ class SmcNode(Node):
         self._watchdog_timer = self.create_timer(period, self._on_watchdog)
         self.get_logger().info(
             f"smc ready: N = {self.cfg.n_modes}, linearization = {self.cfg.linearization}, "
-            f"F = {self.cfg.F}, delta = {self.cfg.delta}, trajectory = {self.cfg.trajectory_kind}, "
+            f"F = {self.cfg.F}, delta = {self.cfg.delta}, "
+            f"sampled-loop radius {self.ctrl.sampled_radius:.4f}, trajectory = {self.cfg.trajectory_kind}, "
             f"watchdog {self.cfg.watchdog_timeout * 1e3:.0f} ms"
         )
 
@@ -126,6 +132,14 @@ class SmcNode(Node):
         self.rejected_estimates += 1
         self._throttle("reject", self.get_logger().warning, f"state_estimate rejected: {why}")
 
+    def _publish(self, pub: Any, msg: Any) -> None:
+        """Publish; once SIGINT/SIGTERM started the shutdown, a destroyed handle is not an error."""
+        try:
+            pub.publish(msg)
+        except Exception:  # rclpy: InvalidHandle / RCLError after the context shut down
+            if self.context.ok():
+                raise
+
     def _publish_status(self, stamp: Any) -> None:
         msg = ControllerStatus()
         msg.header.stamp = stamp
@@ -140,14 +154,14 @@ class SmcNode(Node):
         msg.saturated_commands = self.ctrl.saturated_commands
         msg.rejected_estimates = self.rejected_estimates
         msg.watchdog_trips = self.watchdog_trips
-        self.pub_status.publish(msg)
+        self._publish(self.pub_status, msg)
 
     def _publish_command(self, stamp: Any, f: Sequence[float]) -> None:
         cmd = TorqueCommand()
         cmd.header.stamp = stamp
         cmd.header.frame_id = BASE_FRAME
         cmd.torque = [float(f[0]), float(f[1])]
-        self.pub_cmd.publish(cmd)
+        self._publish(self.pub_cmd, cmd)
         self.commands_sent += 1
 
     # -- callbacks ------------------------------------------------------------------
@@ -213,7 +227,7 @@ class SmcNode(Node):
         ref.header.stamp = stamp
         ref.header.frame_id = BASE_FRAME
         ref.point = Point(x=float(out.reference[0]), y=float(out.reference[1]), z=0.0)
-        self.pub_ref.publish(ref)
+        self._publish(self.pub_ref, ref)
         self._publish_status(stamp)
 
     def _on_collision(self, msg: CollisionEvent) -> None:
@@ -221,8 +235,12 @@ class SmcNode(Node):
         k = int(round(t_ns / self.dt_ns))
         self._events_k.add(k)
         ok, text = self.ctrl.notify_collision(t_ns * 1e-9)
-        log = self.get_logger().warning if ok else self.get_logger().info
-        log(f"collision event at t = {t_ns * 1e-9:.3f} s (link {msg.link}, {msg.method}): {text}")
+        text = f"collision event at t = {t_ns * 1e-9:.3f} s (link {msg.link}, {msg.method}): {text}"
+        # one severity per call site (rclpy refuses to change it between calls)
+        if ok:
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().info(text)
         if self._deferred is not None:
             self._flush_deferred()
 
@@ -233,9 +251,10 @@ class SmcNode(Node):
         hp = self.ctrl.hold_position if self.ctrl.mode is Mode.SUSPENDED else None
         hp = NAN_POINT if hp is None else (float(hp[0]), float(hp[1]))
         response.hold_position = Point(x=hp[0], y=hp[1], z=0.0)
-        (self.get_logger().info if ok else self.get_logger().warning)(
-            f"set_suspend({request.suspend}): {text}"
-        )
+        if ok:
+            self.get_logger().info(f"set_suspend({request.suspend}): {text}")
+        else:
+            self.get_logger().warning(f"set_suspend({request.suspend}): {text}")
         return response
 
     def _on_watchdog(self) -> None:

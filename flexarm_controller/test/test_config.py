@@ -6,14 +6,14 @@ import math
 
 import pytest
 from flexarm_controller.core.config import ConfigError, default_config_path, load_config, load_defaults
-from flexarm_controller.core.design import PAPER_Q
+from flexarm_controller.core.design import DEFAULT_DELTA, DEFAULT_F, DEFAULT_Q
 
 
-def test_defaults_are_the_papers_section_6_1():
+def test_defaults_are_section_6_1_with_the_documented_gains():
     assert default_config_path().is_file()
     cfg = load_config()
-    assert cfg.q == tuple(float(x) for x in PAPER_Q)
-    assert (cfg.F, cfg.delta) == (1.0, 0.5)
+    assert cfg.q == tuple(float(x) for x in DEFAULT_Q)  # the yaml and the code agree
+    assert (cfg.F, cfg.delta) == (DEFAULT_F, DEFAULT_DELTA)
     assert (cfg.trajectory_kind, cfg.D, cfg.move_time, cfg.start_time) == ("line", 0.5, 2.0, 0.0)
     assert cfg.n_modes == 2 and cfg.elbow == 1
     assert cfg.initial_theta == (0.60, -0.72)

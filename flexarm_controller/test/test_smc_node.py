@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import signal
@@ -66,18 +67,18 @@ def _stop(proc: subprocess.Popen) -> int | None:
     return proc.poll()
 
 
-def start_smc(*ros_args: str) -> subprocess.Popen:
-    args = [*_exe(), "--ros-args", "-r", f"__ns:={NS}", *ros_args]
+def start_smc(*ros_args: str, ns: str = NS) -> subprocess.Popen:
+    args = [*_exe(), "--ros-args", "-r", f"__ns:={ns}", *ros_args]
     return subprocess.Popen(args, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 class Probe:
     """Test-side node: publishes estimates and collisions, records commands, calls set_suspend."""
 
-    def __init__(self) -> None:
+    def __init__(self, ns: str = NS) -> None:
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx, domain_id=DOMAIN)
-        self.node = rclpy.create_node("smc_probe", namespace=NS, context=self.ctx)
+        self.node = rclpy.create_node("smc_probe", namespace=ns, context=self.ctx)
         self.ex = SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
         self.pub_est = self.node.create_publisher(StateEstimate, "state_estimate", DATA_QOS)
@@ -136,6 +137,11 @@ class Probe:
         assert self.spin_until(fut.done, 10.0), "set_suspend did not answer"
         return fut.result()
 
+    def clear(self) -> None:
+        self.cmds.clear()
+        self.status.clear()
+        self.refs.clear()
+
     def close(self) -> None:
         self.node.destroy_node()
         self.ex.shutdown()
@@ -153,38 +159,55 @@ def stamp_k(msg) -> int:
     return round((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) / DT_NS)
 
 
-def _graph(*ros_args: str):
-    proc = start_smc(*ros_args)
+@contextlib.contextmanager
+def running_smc(*ros_args: str, stop_signal=signal.SIGINT, ns: str = NS):
+    """Start smc and a probe; on exit stop smc with ``stop_signal`` and check it exits 0 (clean shutdown)."""
+    proc = start_smc(*ros_args, ns=ns)
     probe = None
     try:
-        probe = Probe()
+        probe = Probe(ns)
         probe.wait_matched()
         yield proc, probe
     finally:
         if probe is not None:
             probe.close()
-        code = _stop(proc)
+        if proc.poll() is None:
+            proc.send_signal(stop_signal)
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                pass
+        code = _stop(proc)  # escalates by pid if it did not stop
         out, err = proc.communicate()
-        assert code == 0, f"smc exit {code}\n{out}\n{err}"
+    assert code == 0, f"smc exit {code} after {stop_signal!r}\n{out}\n{err}"
+
+
+@pytest.fixture(scope="module")
+def node():
+    """One smc process with a long watchdog (5 s) for the tests below; stopped by SIGINT."""
+    with running_smc("-p", "watchdog_timeout:=5.0", stop_signal=signal.SIGINT) as (proc, probe):
+        yield proc, probe
 
 
 @pytest.fixture
-def graph():
-    """The smc node with a long watchdog (5 s), so that test pauses never trip it."""
-    yield from _graph("-p", "watchdog_timeout:=5.0")
-
-
-@pytest.fixture
-def graph_default():
-    """The smc node with the default parameters (20 ms watchdog)."""
-    yield from _graph()
+def graph(node):
+    """The module's smc with the probe's records cleared; the mode is TRACKING again after the test."""
+    proc, probe = node
+    probe.clear()
+    yield proc, probe
+    probe.call(False)  # back to TRACKING (answers false if it already is)
 
 
 def test_one_command_per_estimate_with_its_stamp(graph):
     _, probe = graph
+    res = probe.call(True)
+    assert not res.success and "no state estimate" in res.message  # nothing to hold yet
+    assert math.isnan(res.hold_position.x)
     for k in range(20):
         probe.estimate(k)
-        assert probe.spin_until(lambda k=k: len(probe.cmds) == k + 1 and len(probe.status) >= k + 1)
+        assert probe.spin_until(
+            lambda k=k: len(probe.cmds) == k + 1 and len(probe.status) == k + 1 and len(probe.refs) == k + 1
+        )
     assert [stamp_k(c) for c in probe.cmds] == list(range(20))
     assert [stamp_k(r) for r in probe.refs] == list(range(20))
     np.testing.assert_allclose([probe.refs[0].point.x, probe.refs[0].point.y], [0.5, 0.0], atol=1e-12)
@@ -202,86 +225,65 @@ def test_one_command_per_estimate_with_its_stamp(graph):
 
 def test_bad_estimates_are_rejected_without_crash(graph):
     proc, probe = graph
-    probe.estimate(5)
-    assert probe.spin_until(lambda: len(probe.cmds) == 1)
+    probe.estimate(105)
+    assert probe.spin_until(lambda: len(probe.status) == 1)
+    rejected0 = probe.status[-1].rejected_estimates
     bad_nan = rest_state()
     bad_nan[3] = math.nan
-    probe.estimate(6, bad_nan)  # NaN
-    probe.estimate(7, np.zeros(7))  # wrong size
-    probe.estimate(5)  # repeated stamp
-    probe.estimate(3)  # stale stamp
-    probe.estimate(8)  # good
-    assert probe.spin_until(lambda: len(probe.cmds) == 2)
-    assert probe.spin_until(lambda: probe.status[-1].rejected_estimates == 4)
-    assert [stamp_k(c) for c in probe.cmds] == [5, 8]
+    probe.estimate(106, bad_nan)  # NaN
+    probe.estimate(107, np.zeros(7))  # wrong size
+    probe.estimate(105)  # repeated stamp
+    probe.estimate(103)  # stale stamp
+    probe.estimate(108)  # good
+    assert probe.spin_until(lambda: len(probe.refs) == 2 and len(probe.status) == 2)
+    assert probe.status[-1].rejected_estimates - rejected0 == 4
+    assert [stamp_k(c) for c in probe.cmds] == [105, 108]
+    assert [stamp_k(r) for r in probe.refs] == [105, 108]
     assert proc.poll() is None
 
 
 def test_set_suspend_service(graph):
     _, probe = graph
-    res = probe.call(True)
-    assert not res.success and "no state estimate" in res.message  # nothing to hold yet
     res = probe.call(False)
     assert not res.success and "tracking" in res.message
     p_tip = (0.48, 0.02)
-    probe.estimate(0, rest_state(p_tip))
-    assert probe.spin_until(lambda: len(probe.cmds) == 1)
+    probe.estimate(200, rest_state(p_tip))
+    assert probe.spin_until(lambda: len(probe.refs) == 1 and len(probe.status) == 1)
     res = probe.call(True)
     assert res.success, res.message
     np.testing.assert_allclose([res.hold_position.x, res.hold_position.y], p_tip, atol=1e-9)
     res2 = probe.call(True)
     assert not res2.success and "already suspended" in res2.message
     np.testing.assert_allclose([res2.hold_position.x, res2.hold_position.y], p_tip, atol=1e-9)
-    for k in range(1, 400, 50):  # the reference stays at the held point while the line would move on
+    for k in range(201, 600, 50):  # the reference stays at the held point while the line would move on
         probe.estimate(k, rest_state(p_tip))
-    assert probe.spin_until(lambda: len(probe.refs) == 9)
+    assert probe.spin_until(lambda: len(probe.refs) == 9 and len(probe.status) == 9)
     for r in probe.refs[1:]:
         np.testing.assert_allclose([r.point.x, r.point.y], p_tip, atol=1e-12)
     assert probe.status[-1].mode == "SUSPENDED"
     res = probe.call(False)
     assert res.success, res.message
     assert math.isnan(res.hold_position.x)
-    probe.estimate(400, rest_state(p_tip))
-    probe.estimate(401, rest_state(p_tip))
-    assert probe.spin_until(lambda: len(probe.refs) == 11)
-    # resumed without a jump: the re-planned reference starts at the held point
-    np.testing.assert_allclose([probe.refs[-2].point.x, probe.refs[-2].point.y], p_tip, atol=1e-6)
+    probe.estimate(552, rest_state(p_tip))  # one sample after the resume (last estimate: k = 551)
+    assert probe.spin_until(lambda: len(probe.refs) == 10)
+    # resumed without a jump: the re-planned reference starts at the held point (quintic law)
+    np.testing.assert_allclose([probe.refs[-1].point.x, probe.refs[-1].point.y], p_tip, atol=1e-8)
     assert probe.status[-1].mode == "TRACKING"
     assert not probe.call(False).success
 
 
-def test_watchdog_engages_and_recovers(graph_default):
-    _, probe = graph_default
-    for k in range(3):
-        probe.estimate(k)
-    assert probe.spin_until(lambda: len(probe.cmds) == 3)
-    # no estimates now: after 20 ms (wall) a zero-torque command stamped t_last + dt
-    assert probe.spin_until(lambda: any(s.watchdog_active for s in probe.status), 3.0)
-    safe = [c for c in probe.cmds if stamp_k(c) > 2]
-    assert safe and stamp_k(safe[0]) == 3
-    np.testing.assert_allclose(safe[0].torque, 0.0)
-    assert sorted(stamp_k(c) for c in safe) == [stamp_k(c) for c in safe]  # increasing stamps
-    trips = [s for s in probe.status if s.watchdog_active][-1].watchdog_trips
-    assert trips == 1
-    n_before = len(probe.cmds)
-    probe.estimate(100)
-    assert probe.spin_until(lambda: any(stamp_k(c) == 100 for c in probe.cmds[n_before:]))
-    assert probe.spin_until(lambda: stamp_k(probe.status[-1]) == 100)
-    assert not probe.status[-1].watchdog_active
-    assert probe.status[-1].watchdog_trips == 1
-
-
 def test_collision_event_suspends_at_the_detection_sample(graph):
     _, probe = graph
+    k0 = 1000
     line_tip = [(0.5 - 1e-4 * k, 1e-4 * k) for k in range(12)]
     for k in range(10):
-        probe.estimate(k, rest_state(line_tip[k]))
-    assert probe.spin_until(lambda: len(probe.cmds) == 10)
-    # the event arrives after the estimate of its sample: hold = tip estimated at k = 7
-    probe.collision(7)
-    assert probe.spin_until(lambda: True, 0.2)
-    probe.estimate(10, rest_state(line_tip[10]), fired=True)
-    assert probe.spin_until(lambda: len(probe.refs) == 11)
+        probe.estimate(k0 + k, rest_state(line_tip[k]))
+    assert probe.spin_until(lambda: len(probe.refs) == 10)
+    # the event arrives after the estimate of its sample: hold = tip estimated at k0 + 7
+    probe.collision(k0 + 7)
+    assert probe.spin_until(lambda: False, 0.2) is False  # let it arrive
+    probe.estimate(k0 + 10, rest_state(line_tip[10]), fired=True)
+    assert probe.spin_until(lambda: len(probe.refs) == 11 and len(probe.status) == 11)
     np.testing.assert_allclose([probe.refs[-1].point.x, probe.refs[-1].point.y], line_tip[7], atol=1e-9)
     st = probe.status[-1]
     assert st.mode == "SUSPENDED"
@@ -290,41 +292,48 @@ def test_collision_event_suspends_at_the_detection_sample(graph):
 
 def test_detector_rising_edge_waits_for_its_event(graph):
     _, probe = graph
+    k0 = 2000
     for k in range(5):
-        probe.estimate(k)
-    assert probe.spin_until(lambda: len(probe.cmds) == 5)
+        probe.estimate(k0 + k)
+    assert probe.spin_until(lambda: len(probe.refs) == 5)
     tip5 = (0.499, 0.001)
-    probe.estimate(5, rest_state(tip5), fired=True)  # the event of sample 5 comes right after
-    probe.collision(5)
-    assert probe.spin_until(lambda: len(probe.refs) == 6)
-    # the command of sample 5 already uses the suspend reference (the node waited for the event)
+    probe.estimate(k0 + 5, rest_state(tip5), fired=True)  # the event of this sample comes right after
+    probe.collision(k0 + 5)
+    assert probe.spin_until(lambda: len(probe.refs) == 6 and len(probe.status) == 6)
+    # the command of that sample already uses the suspend reference (the node waited for the event)
     np.testing.assert_allclose([probe.refs[-1].point.x, probe.refs[-1].point.y], tip5, atol=1e-9)
     assert probe.status[-1].mode == "SUSPENDED"
 
 
-@pytest.mark.parametrize(
-    ("arg", "key"), [("delta:=-1.0", "delta"), ("trajectory_D:=0.9", "trajectory_D"), ("q5:=-2.0", "q5")]
-)
-def test_bad_parameter_exits_nonzero_naming_the_key(arg, key):
-    proc = start_smc("-p", arg)
-    try:
-        out, err = proc.communicate(timeout=60)
-    finally:
-        _stop(proc)
-    assert proc.returncode not in (0, None)
-    assert f"'{key}'" in err, err
+def test_watchdog_engages_and_recovers_and_sigterm_exits_zero():
+    # default parameters (20 ms watchdog), own namespace (the module's node runs side by side)
+    with running_smc(stop_signal=signal.SIGTERM, ns="/flexarm_wd") as (_, probe):
+        for k in range(3):
+            probe.estimate(k)
+        assert probe.spin_until(lambda: len(probe.refs) == 3)
+        # no estimates now: after 20 ms (wall) a zero-torque command stamped t_last + dt
+        assert probe.spin_until(lambda: any(s.watchdog_active for s in probe.status), 3.0)
+        safe = [c for c in probe.cmds if stamp_k(c) > 2]
+        assert safe and stamp_k(safe[0]) == 3
+        np.testing.assert_allclose(safe[0].torque, 0.0)
+        assert sorted(stamp_k(c) for c in safe) == [stamp_k(c) for c in safe]  # increasing stamps
+        assert [s for s in probe.status if s.watchdog_active][-1].watchdog_trips == 1
+        n_before = len(probe.cmds)
+        probe.estimate(100)
+        assert probe.spin_until(lambda: any(stamp_k(c) == 100 for c in probe.cmds[n_before:]))
+        assert probe.spin_until(lambda: stamp_k(probe.status[-1]) == 100)
+        assert not probe.status[-1].watchdog_active
+        assert probe.status[-1].watchdog_trips == 1
 
 
-def test_sigterm_exits_zero():
-    proc = start_smc()
-    probe = None
+def test_bad_parameters_exit_nonzero_naming_the_key():
+    cases = {"delta": "delta:=-1.0", "trajectory_D": "trajectory_D:=0.9", "q5": "q5:=-2.0"}
+    procs = {key: start_smc("-p", arg) for key, arg in cases.items()}  # side by side: one start-up time
     try:
-        probe = Probe()
-        probe.wait_matched()
-        proc.send_signal(signal.SIGTERM)
-        code = proc.wait(timeout=10)
+        for key, proc in procs.items():
+            out, err = proc.communicate(timeout=60)
+            assert proc.returncode not in (0, None), (key, out, err)
+            assert f"'{key}'" in err, err
     finally:
-        if probe is not None:
-            probe.close()
-        _stop(proc)
-    assert code == 0, proc.communicate()
+        for proc in procs.values():
+            _stop(proc)

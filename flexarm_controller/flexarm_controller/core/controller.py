@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from .config import ConfigError, ControllerConfig
-from .design import SMCDesign, design_for_model
+from .design import SMCDesign, design_for_model, sampled_loop_radius
 from .kinematics import JointReference, TwoLinkKinematics
 from .smc import SlidingModeLaw
 from .supervisor import Mode, SuspendSupervisor
@@ -83,7 +83,8 @@ class TipController:
             self.law = SlidingModeLaw(self.design, cfg.F, cfg.delta, cfg.torque_limit)
         except ValueError as exc:
             raise ConfigError(str(exc).split(":")[0], str(exc)) from exc
-        self._v_eq = np.zeros(self.n)
+        #: spectral radius of the linearised sampled loop (>= 1: the gains are too high for dt)
+        self.sampled_radius = sampled_loop_radius(self.design, cfg.F, cfg.delta, self.dt)
         self._tips: OrderedDict[int, np.ndarray] = OrderedDict()  # estimated tip by sample index
         self._tip_history = 4096
         self._pending_collision: int | None = None

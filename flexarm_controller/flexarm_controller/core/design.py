@@ -22,6 +22,19 @@
   weights are design choices and the printed Q is kept.
 * P from the Riccati equation (47) with R = I (47 has no R), through
   python-control (``control.care``); S = B_e^T P (eq. 46).
+* Why the paper's numbers fail here, and the defaults: with the modes
+  normalised to (1/l) int phi^2 dx = 1, Psi_i = l diag(beta^4) is
+  diag(1.2e3, 3.4e4) (link 1) and diag(1.4e3, 4.2e4) (link 2) 1/m^3, so
+  q3 Psi1, q7 Psi2 (up to 2e7 on the second modal rates) and q4 Psi1, q8 Psi2
+  dominate Q; the sliding surface sigma = 0 is then mostly beam deflection,
+  on it the joint errors decay at 2.8 1/s, and the tip lags the line by up to
+  70 mm (37 mm RMS, no noise). Independently, F / delta = 2 puts the linear
+  reaching dynamics sigma' = -(F / delta) S B_e sigma at 4.9e3 and 1.2e4 1/s,
+  beyond the 1 kHz sampling: the sampled loop f(k) of (53) with zero-order
+  hold has spectral radius 11.6 (``sampled_loop_radius``) and chatters. The
+  defaults keep the method (Q of 48-49, S = B_e^T P, law 53) and change the
+  weights: curvature weights x 1e-3, joint-angle weights x 100, F / delta = 1
+  (reaching rates 195 and 378 1/s, radius 0.9985).
 * Condition (51) on F: S B_e = B_e^T P B_e is a symmetric 2x2 matrix;
   "S B_e > 0" is read as positive definite (then F > 0 is required),
   "S B_e < 0" as negative definite (F < 0). An indefinite S B_e cannot satisfy
@@ -38,8 +51,16 @@ import control
 import numpy as np
 import scipy.linalg
 
-#: Paper's weights q1..q12 of section 6.1.
+#: Paper's weights q1..q12, F and delta of section 6.1.
 PAPER_Q: tuple[float, ...] = (50, 1000, 500, 10, 500, 1000, 500, 10, 10, 5000, 10, 5000)
+PAPER_F = 1.0
+PAPER_DELTA = 0.5
+
+#: Project defaults (config/smc.yaml): the paper's weights with the curvature weights q3, q4, q7, q8
+#: scaled by 1e-3 and the joint-angle weights q10, q12 by 100, and F / delta = 1 (see module docstring).
+DEFAULT_Q: tuple[float, ...] = (50, 1000, 0.5, 0.01, 500, 1000, 0.5, 0.01, 10, 5e5, 10, 5e5)
+DEFAULT_F = 1.0
+DEFAULT_DELTA = 1.0
 
 #: Linearisation choices (see ``linearization_state``).
 LINEARIZATIONS = ("zero", "start", "angles")
@@ -64,7 +85,8 @@ def weight_matrix(q: Sequence[float], psi1: np.ndarray, psi2: np.ndarray) -> np.
     theta2 = q2 * eye + q4 * psi1  # u1 block
     theta3 = q5 * eye + q7 * psi2  # du2 block
     theta4 = q6 * eye + q8 * psi2  # u2 block
-    return scipy.linalg.block_diag(theta1, theta3, theta2, theta4, np.diag([q9, q11, q10, q12]))
+    Q = scipy.linalg.block_diag(theta1, theta3, theta2, theta4, np.diag([q9, q11, q10, q12]))
+    return 0.5 * (Q + Q.T)  # Psi_i is symmetric up to quadrature rounding
 
 
 def linearization_state(
@@ -156,6 +178,21 @@ def design_smc(A: np.ndarray, B: np.ndarray, Q: np.ndarray, v0: np.ndarray | Non
         sign=sign,
         closed_loop_poles=np.asarray(poles),
     )
+
+
+def sampled_loop_radius(design: SMCDesign, F: float, delta: float, dt: float) -> float:
+    """Spectral radius of the sampled loop: plant (43) with zero-order hold over dt (s), f(k) of (53).
+
+    Law (53) linearised about sigma = 0 is f = -(K_eq + (F / delta) S) v_e; the plant
+    A_e, B_e is discretised exactly (matrix exponential). Below 1: the sampled
+    linear loop is stable.
+    """
+    A, B = design.A, design.B
+    n, m = B.shape
+    M = scipy.linalg.expm(np.block([[A, B], [np.zeros((m, n + m))]]) * dt)
+    Phi, Gam = M[:n, :n], M[:n, n:]
+    K = design.K_eq + (F / delta) * design.S
+    return float(np.max(np.abs(np.linalg.eigvals(Phi - Gam @ K))))
 
 
 def design_for_model(
