@@ -33,6 +33,9 @@
     nis_false_alarm_probability: 2.777777777777778e-07   # per sample; 1/3.6e6 = one per hour at 1 kHz -> 36.09
     nis_threshold: 0.0            # > 0 overrides the chi-square(4) quantile of the probability above
     rearm_time: 0.2               # s: a latched detector re-arms after its statistic stayed below threshold this long
+    event_covariance:             # added to P(k|k) when a collision event fires (beyond the paper; 0 = off):
+      modal_velocity: 1.0e-2      # (m/s)^2   lets the filter re-estimate the rates after the impact's jump
+      joint_rate: 1.0             # (rad/s)^2 within a few samples instead of hundreds of ms
     isolation: true               # GLR fit of link, position, impulse on each event (beyond the paper; ~ms per event)
 
     # --- robustness ---

@@ -15,7 +15,9 @@
     initial_theta1: 0.60      # theta1(0), rad (section 6.1)
     initial_theta2: -0.72     # theta2(0), rad (section 6.1)
     seed: 0                   # seed of the process and observation noise
-    process_noise: true       # w(k) ~ N(0, W dt) on every state (design.md)
+    process_noise: true       # w(k) ~ N(0, W dt) per sample (design.md)
+    process_noise_states: rates   # where w enters: rates (u_dot, theta_dot: gamma of eq. 12 are forces)
+                              # | all (every state: the UKF's own Q_d of eq. 26, for consistency tests)
     observation_noise: true   # eta(k) ~ N(0, V) on y (eq. 13)
     params_file: ""           # arm parameter YAML; "" = the package's config/arm_params.yaml
     # scenario collision, eq. (5): impulse s_i0 delta(t - t_c) at x_ci on link i (0 = none)

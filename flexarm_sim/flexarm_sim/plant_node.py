@@ -55,7 +55,7 @@ from flexarm_msgs.msg import ArmState, Strain, TorqueCommand
 from flexarm_msgs.srv import InjectCollision
 from flexarm_sim.core.model import FlexArmModel
 from flexarm_sim.core.params import ArmParams, ParameterError, load_params
-from flexarm_sim.core.simulation import ContactForce, Impulse, Plant
+from flexarm_sim.core.simulation import PROCESS_NOISE_STATES, ContactForce, Impulse, Plant
 from flexarm_sim.ros_common import (
     DATA_QOS,
     DEFAULT_NAMESPACE,
@@ -85,6 +85,7 @@ DEFAULTS: dict[str, Any] = {
     "initial_theta2": -0.72,
     "seed": 0,
     "process_noise": True,
+    "process_noise_states": "rates",
     "observation_noise": True,
     "params_file": "",
     "collision_link": 0,
@@ -124,6 +125,7 @@ class PlantConfig:
     initial_theta2: float
     seed: int
     process_noise: bool
+    process_noise_states: str
     observation_noise: bool
     params_file: str
     collision_link: int
@@ -183,6 +185,13 @@ def _string(key: str, value: Any) -> str:
     return value
 
 
+def _choice(key: str, value: Any, allowed: Sequence[str]) -> str:
+    value = _string(key, value)
+    if value not in allowed:
+        raise ConfigError(f"{key}: must be one of {', '.join(allowed)}, got {value!r}")
+    return value
+
+
 def check_config(values: dict[str, Any], arm_overrides: dict[str, Any] | None = None) -> PlantConfig:
     """Validate raw parameter values (DEFAULTS keys); raise ConfigError naming the key at fault."""
     v = dict(DEFAULTS)
@@ -208,6 +217,7 @@ def check_config(values: dict[str, Any], arm_overrides: dict[str, Any] | None = 
         initial_theta2=_number("initial_theta2", v["initial_theta2"]),
         seed=_integer("seed", v["seed"], 0),
         process_noise=_boolean("process_noise", v["process_noise"]),
+        process_noise_states=_choice("process_noise_states", v["process_noise_states"], PROCESS_NOISE_STATES),
         observation_noise=_boolean("observation_noise", v["observation_noise"]),
         params_file=_string("params_file", v["params_file"]),
         collision_link=_integer("collision_link", v["collision_link"], 0, 2),
@@ -322,6 +332,7 @@ class PlantNode(Node):
             process_noise=cfg.process_noise,
             observation_noise=cfg.observation_noise,
             substeps=cfg.substeps,
+            process_noise_states=cfg.process_noise_states,
         )
         self.plant.reset(self.model.state(theta=(cfg.initial_theta1, cfg.initial_theta2)))
         if cfg.collision_link:

@@ -26,6 +26,7 @@ DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "config" / "ukf.yaml"
 
 #: Blocks of the initial covariance P0 (diagonal, per state group of eq. 11).
 P0_KEYS = ("modal_velocity", "modal_displacement", "joint_rate", "joint_angle")
+EVENT_COV_KEYS = ("modal_velocity", "joint_rate")
 
 
 class ParameterError(ValueError):
@@ -96,6 +97,13 @@ def _integer(key: str, v: Any, minimum: int | None = None) -> int:
     return v
 
 
+def _nonnegative(key: str, v: Any) -> float:
+    x = _number(key, v)
+    if x < 0.0:
+        raise ParameterError(key, f"must be >= 0, got {v!r}")
+    return x
+
+
 def _boolean(key: str, v: Any) -> bool:
     if not isinstance(v, bool):
         raise ParameterError(key, f"expected true or false, got {v!r}")
@@ -129,6 +137,7 @@ class UkfSettings:
     nis_threshold: float
     rearm_time: float
     isolation: bool
+    event_covariance: dict[str, float]
     max_gap: int
     log_throttle_period: float
 
@@ -140,9 +149,11 @@ class UkfSettings:
 
 def parse_settings(values: dict[str, Any]) -> UkfSettings:
     """Validate a flat parameter dict (defaults merged with overrides); ParameterError names the key."""
-    known = {f"initial_covariance.{k}" for k in P0_KEYS} | {
-        f for f in UkfSettings.__dataclass_fields__ if f != "initial_covariance"
-    }
+    known = (
+        {f"initial_covariance.{k}" for k in P0_KEYS}
+        | {f"event_covariance.{k}" for k in EVENT_COV_KEYS}
+        | {f for f in UkfSettings.__dataclass_fields__ if f not in ("initial_covariance", "event_covariance")}
+    )
     for key in values:
         if key not in known:
             raise ParameterError(key, "unknown parameter")
@@ -199,6 +210,9 @@ def parse_settings(values: dict[str, Any]) -> UkfSettings:
         nis_threshold=nis_thr,
         rearm_time=_positive("rearm_time", v["rearm_time"]),
         isolation=_boolean("isolation", v["isolation"]),
+        event_covariance={
+            k: _nonnegative(f"event_covariance.{k}", v[f"event_covariance.{k}"]) for k in EVENT_COV_KEYS
+        },
         max_gap=_integer("max_gap", v["max_gap"], 1),
         log_throttle_period=_positive("log_throttle_period", v["log_throttle_period"]),
     )
@@ -270,7 +284,12 @@ def build_estimator(s: UkfSettings, model: Any = None) -> CollisionEstimator:
     if s.nis_threshold > 0.0:
         monitor.nis.threshold = s.nis_threshold
     isolator = ImpactIsolator(model) if s.isolation else None
-    return CollisionEstimator(ukf, monitor, max_gap=s.max_gap, isolator=isolator)
+    N = int(model.n_modes)
+    ec = s.event_covariance
+    event_cov = np.r_[
+        np.full(2 * N, ec["modal_velocity"]), np.zeros(2 * N), np.full(2, ec["joint_rate"]), 0.0, 0.0
+    ]
+    return CollisionEstimator(ukf, monitor, max_gap=s.max_gap, isolator=isolator, event_covariance=event_cov)
 
 
 __all__ = [

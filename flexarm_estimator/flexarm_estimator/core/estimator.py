@@ -55,6 +55,11 @@ class CollisionEstimator:
         across; a longer gap re-initialises the filter from v̂0, P0.
     deadline_s : a step slower than this counts as a deadline miss (default: the model's Δt).
     isolator : optional GLR isolation run on each collision event (its time counts in the step).
+    event_covariance : variances (state units²) added to the diagonal of P(k|k) when a collision
+        event fires (None or zeros: off). Beyond the paper: the collision-free filter (14) sees the
+        impact's velocity jump only through W Δt per sample and would take hundreds of ms to follow
+        it; re-opening the rate covariance lets the next few position/strain samples re-estimate
+        the rates (the reaction "covariance reset" of jump-tolerant Kalman filters).
 
     """
 
@@ -65,8 +70,14 @@ class CollisionEstimator:
         max_gap: int = 100,
         deadline_s: float | None = None,
         isolator: ImpactIsolator | None = None,
+        event_covariance: np.ndarray | None = None,
     ) -> None:
         self.ukf = ukf
+        self.event_covariance = (
+            None
+            if event_covariance is None or not np.any(event_covariance)
+            else np.asarray(event_covariance, dtype=float).reshape(ukf.model.n_state)
+        )
         self.monitor = monitor
         self.isolator = isolator
         self.max_gap = int(max_gap)
@@ -126,6 +137,8 @@ class CollisionEstimator:
             self.isolator.record(sample.t_ns, result)
             if mon.event:
                 iso = self.isolator.isolate()
+        if mon.event and self.event_covariance is not None:
+            self.ukf.P = self.ukf.P + np.diag(self.event_covariance)  # re-open P(k|k) after the jump
         dt_us = 1e-3 * (time.perf_counter_ns() - t0)
         self.samples_processed += 1
         if dt_us > self.step_time_max_us:

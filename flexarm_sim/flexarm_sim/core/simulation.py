@@ -90,6 +90,9 @@ class ContactForce:
 
 Event = Impulse | ContactForce
 
+#: Where the process noise enters the plant (see ``Plant``).
+PROCESS_NOISE_STATES = ("all", "rates")
+
 
 class Plant:
     """The simulated arm sampled at model.dt: truth state, noisy outputs, scheduled events.
@@ -97,6 +100,12 @@ class Plant:
     model : FlexArmModel; seed : seed of the numpy Generator (process and observation noise use
     independent streams of it); process_noise / observation_noise switch the noises;
     substeps : RK4 sub-steps per sample (None: the smallest stable number, model.stable_substeps()).
+    process_noise_states : where w(k) ~ N(0, W dt) enters (design.md, "process noise"):
+      ``"all"``: every state (G = I_{4N+4}), exactly the Q_d = W dt I that the UKF adds in eq. (26) —
+      the filter's own model, used to test its consistency;
+      ``"rates"``: only the rate states u̇_ik, θ̇_i — the physical reading of eq. (12), where the
+      disturbance γ = [γ_ik, γ_θi] is a set of (modal and shaft) forces, which change velocities,
+      never positions, directly. The plant node and the scenarios use it.
     """
 
     def __init__(
@@ -106,6 +115,7 @@ class Plant:
         process_noise: bool = True,
         observation_noise: bool = True,
         substeps: int | None = 1,
+        process_noise_states: str = "all",
     ) -> None:
         self.model = model
         if substeps is None:
@@ -116,7 +126,22 @@ class Plant:
         self.seed = seed
         self.process_noise = bool(process_noise)
         self.observation_noise = bool(observation_noise)
-        self._w_std = math.sqrt(model.params.process_noise_intensity * model.dt)  # w ~ N(0, W dt)
+        if process_noise_states not in PROCESS_NOISE_STATES:
+            raise ValueError(
+                f"process_noise_states: must be one of {', '.join(PROCESS_NOISE_STATES)}, "
+                f"got {process_noise_states!r}"
+            )
+        self.process_noise_states = process_noise_states
+        w_std = math.sqrt(model.params.process_noise_intensity * model.dt)  # w ~ N(0, W dt)
+        n2 = 2 * model.n_modes
+        mask = np.ones(model.n_state)
+        if (
+            process_noise_states == "rates"
+        ):  # state order of eq. (11): [du (2N), u (2N), dtheta (2), theta (2)]
+            mask[n2 : 2 * n2] = 0.0
+            mask[-2:] = 0.0
+        self._w_scale = w_std * mask
+        self._w_std = w_std
         self._v_std = math.sqrt(model.params.observation_noise)  # eta ~ N(0, V)
         self.reset()
 
@@ -242,7 +267,7 @@ class Plant:
         """Add w(k) ~ N(0, W dt) to the integrated state, advance to k + 1, check finiteness."""
         m = self.model
         if self.process_noise and self._w_std > 0.0:
-            v = v + self._w_std * self._rng_w.standard_normal(m.n_state)  # w(k) ~ N(0, W dt)
+            v = v + self._w_scale * self._rng_w.standard_normal(m.n_state)  # w(k) ~ N(0, W dt), G of eq. (12)
         self._v = v
         self._k = k + 1
         if not np.isfinite(v).all():
@@ -277,13 +302,14 @@ def simulate(
     process_noise: bool = True,
     observation_noise: bool = True,
     substeps: int | None = 1,
+    process_noise_states: str = "all",
 ) -> SimResult:
     """Run the plant for duration (s) from v0 with f(k) = controller(k, t_k, y(k)) each sample.
 
     Returns one row per sample k = 0..K, K = round(duration / dt). Reproducible for a seed.
     """
     dur = _check_real("duration", duration, nonneg=True)
-    plant = Plant(model, seed, process_noise, observation_noise, substeps)
+    plant = Plant(model, seed, process_noise, observation_noise, substeps, process_noise_states)
     plant.reset(v0)
     for ev in events:
         plant.schedule(ev)
