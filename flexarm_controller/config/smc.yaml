@@ -12,7 +12,8 @@
     # curvature terms dominate Q and the sliding surface (joint errors decay at 2.8 1/s on it), and F/delta = 2
     # puts the reaching dynamics sigma' = -(F/delta) S B_e sigma at 5e3..1.2e4 1/s, beyond 1/dt. Defaults below
     # (issue #5 report): curvature weights q3, q4, q7, q8 x 1e-3, angle weights q10, q12 x 100, F/delta = 1
-    # (reaching rates 195 and 378 1/s). Set the paper's values back to reproduce the failure.
+    # (reaching rates 195 and 378 1/s), F = delta = 100 (see F). Set the paper's values back to reproduce
+    # the failure.
     q1: 50.0
     q2: 1000.0
     q3: 0.5
@@ -25,9 +26,18 @@
     q10: 500000.0
     q11: 10.0
     q12: 500000.0
-    F: 1.0                 # nonlinear gain of eq. (53), N m; sign must match S B_e (eq. 51): S B_e > 0 -> F > 0
-    delta: 1.0             # boundary-layer constant delta > 0 of eq. (53), units of sigma (paper: 0.5)
-    torque_limit: [5.0, 5.0]   # |tau1|, |tau2| limits, N m (commands are clipped and counted)
+    # F: nonlinear gain of eq. (53), N m; its sign must match S B_e (eq. 51): S B_e > 0 -> F > 0 (paper: 1).
+    # F / delta sets the small-signal gain; F caps the switching term. A_e has no angle columns (no
+    # stiffness on theta), so (S B_e)^-1 S A_e v_e carries no angle feedback and the switching term is the
+    # only restoring torque: with F = 1 N m a large error (the stop after a collision) is pulled back by at
+    # most 1 N m and the arm drifts for seconds. F = delta = 100 keeps F / delta = 1 and that cap out of reach.
+    F: 100.0
+    delta: 100.0           # boundary-layer constant delta > 0 of eq. (53), units of sigma (paper: 0.5)
+    # |tau1|, |tau2| limits in N m; commands are clipped per joint and counted. The paper gives none.
+    # Tracking needs < 1.3 N m; the limit only binds after a collision: without one, the 1 N s default
+    # impulse drives this high-gain design to ~1e7 N m and the plant's RK4 diverges; with 5 N m the
+    # stop after a 0.1 N s impulse stays saturated and the arm wanders off (issue #5 report).
+    torque_limit: [20.0, 20.0]
     modes: 2               # N, modes per link of the model the design uses (must match the estimator)
     arm_params_file: ""    # arm parameter YAML for flexarm_sim.load_params ("" = flexarm_sim's default)
     # Linearisation point of A_e, B_e (eq. 44): "zero" (paper's literal A(0): arm stretched),

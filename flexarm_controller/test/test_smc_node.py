@@ -265,7 +265,7 @@ def test_set_suspend_service(graph):
     assert res.success, res.message
     assert math.isnan(res.hold_position.x)
     probe.estimate(552, rest_state(p_tip))  # one sample after the resume (last estimate: k = 551)
-    assert probe.spin_until(lambda: len(probe.refs) == 10)
+    assert probe.spin_until(lambda: len(probe.refs) == 10 and len(probe.status) == 10)
     # resumed without a jump: the re-planned reference starts at the held point (quintic law)
     np.testing.assert_allclose([probe.refs[-1].point.x, probe.refs[-1].point.y], p_tip, atol=1e-8)
     assert probe.status[-1].mode == "TRACKING"
@@ -278,7 +278,7 @@ def test_collision_event_suspends_at_the_detection_sample(graph):
     line_tip = [(0.5 - 1e-4 * k, 1e-4 * k) for k in range(12)]
     for k in range(10):
         probe.estimate(k0 + k, rest_state(line_tip[k]))
-    assert probe.spin_until(lambda: len(probe.refs) == 10)
+    assert probe.spin_until(lambda: len(probe.refs) == 10 and len(probe.status) == 10)
     # the event arrives after the estimate of its sample: hold = tip estimated at k0 + 7
     probe.collision(k0 + 7)
     assert probe.spin_until(lambda: False, 0.2) is False  # let it arrive

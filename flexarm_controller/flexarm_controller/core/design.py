@@ -34,7 +34,12 @@
   hold has spectral radius 11.6 (``sampled_loop_radius``) and chatters. The
   defaults keep the method (Q of 48-49, S = B_e^T P, law 53) and change the
   weights: curvature weights x 1e-3, joint-angle weights x 100, F / delta = 1
-  (reaching rates 195 and 378 1/s, radius 0.9985).
+  (reaching rates 195 and 378 1/s, radius 0.9985). Because the angle columns
+  of A_e are zero, (S B_e)^-1 S A_e v_e holds no angle feedback; the switching
+  term F sigma / (||sigma|| + delta) is the only restoring torque and is capped
+  at F. With the paper's F = 1 N m a large error (the stop after a collision)
+  is pulled back by at most 1 N m; the default F = delta = 100 keeps F / delta
+  = 1 (same small-signal loop) and moves the cap out of the way.
 * Condition (51) on F: S B_e = B_e^T P B_e is a symmetric 2x2 matrix;
   "S B_e > 0" is read as positive definite (then F > 0 is required),
   "S B_e < 0" as negative definite (F < 0). An indefinite S B_e cannot satisfy
@@ -57,10 +62,10 @@ PAPER_F = 1.0
 PAPER_DELTA = 0.5
 
 #: Project defaults (config/smc.yaml): the paper's weights with the curvature weights q3, q4, q7, q8
-#: scaled by 1e-3 and the joint-angle weights q10, q12 by 100, and F / delta = 1 (see module docstring).
+#: scaled by 1e-3, the joint-angle weights q10, q12 by 100, F / delta = 1, F = 100 N m (module docstring).
 DEFAULT_Q: tuple[float, ...] = (50, 1000, 0.5, 0.01, 500, 1000, 0.5, 0.01, 10, 5e5, 10, 5e5)
-DEFAULT_F = 1.0
-DEFAULT_DELTA = 1.0
+DEFAULT_F = 100.0
+DEFAULT_DELTA = 100.0
 
 #: Linearisation choices (see ``linearization_state``).
 LINEARIZATIONS = ("zero", "start", "angles")
