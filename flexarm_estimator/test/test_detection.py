@@ -67,10 +67,13 @@ def test_nis_detector_fires_within_5_ms_and_not_before(runs, weak_runs, seed):
 PAPER_MISSES = "paper detector (eq. 36, ε = 1e-7) misses a 0.1 N·s impact under the design.md noise model"
 
 
-@pytest.mark.xfail(strict=True, reason=PAPER_MISSES)
 @pytest.mark.parametrize("seed", SEEDS)
-def test_paper_detector_sees_a_weak_impact(weak_runs, seed):
-    assert weak_runs[seed].paper_events[:1] in ([K_IMPACT + 1], [K_IMPACT + 2])
+def test_paper_detector_misses_a_weak_impact_that_nis_catches(weak_runs, seed):
+    """The limitation of eq. (36) that the NIS detector removes (PAPER_MISSES), asserted, not hidden."""
+    run = weak_runs[seed]
+    assert run.paper_events[:1] not in ([K_IMPACT + 1], [K_IMPACT + 2]), PAPER_MISSES
+    assert run.r[K_IMPACT + 1 : K_IMPACT + 3].max() < 1e-7
+    assert run.nis_events[:1] == [K_IMPACT + 1]
 
 
 def test_paper_residual_is_the_innovation_scaled_by_v_over_pyy(model):
