@@ -2,14 +2,12 @@
 # SPDX-License-Identifier: Apache-2.0
 """Closed loop offline on the flexarm_sim plant: tracking (section 6.1) and suspend control (section 6.2).
 
-The plant is ``flexarm_sim.core.simulation.Plant`` with observation noise (V = 1e-8 I) and WITHOUT
-its process noise: design.md adds w ~ N(0, W dt) to every state (G = I), also to the
-modal displacements u and the angles theta (1e-4 m / rad per sample); that noise alone
-moves the uncontrolled tip by 15 mm (std) in 3 s, and even the tip-optimal discrete LQR
-state feedback is left with 1.8 mm (std) at 11 N m torque noise, so the 3 mm target of
-issue #5 is out of reach for any controller under it (see the issue #5 report).
-``test_process_noise_on_the_rates_only`` checks the loop with the paper's W on the
-rate states (the forces gamma of eq. 12 enter there).
+The plant is ``flexarm_sim.core.simulation.Plant`` as the scenarios run it: observation noise
+V = 1e-8 I and process noise w ~ N(0, W dt) on the rate states (``process_noise_states="rates"``,
+the forces gamma of eq. 12). With w on every state (``"all"``, G = I) the 3 mm target is out of
+reach for any controller: that noise alone moves the uncontrolled tip by 15 mm (std) in 3 s,
+and even the tip-optimal discrete LQR state feedback keeps 1.8 mm (std) at 11 N m torque
+noise (issue #5 report). ``test_tracking_without_process_noise`` runs the noise-free plant.
 """
 
 from __future__ import annotations
@@ -37,16 +35,16 @@ def model():
     return model_mod.FlexArmModel(params_mod.load_params(), n_modes=2)
 
 
-def closed_loop(model, ctrl, *, events=(), detect_k=None, ukf=None, monitor=None, rate_noise_seed=None):
+def closed_loop(model, ctrl, *, events=(), detect_k=None, ukf=None, monitor=None, process_noise=True, seed=0):
     """Run 3 s; the controller gets the true state, or the UKF estimate if ``ukf`` is given.
 
     ``detect_k``: sample at which a (true-event) collision is reported to the controller.
     ``monitor``: a flexarm_estimator CollisionMonitor fed with the UKF's r and NIS.
-    ``rate_noise_seed``: instead of ``Plant.step``, one RK4 step of the model plus w ~ N(0, W dt) on
-    the rate states only (no events then).
     Returns a dict of per-sample arrays.
     """
-    plant = sim.Plant(model, seed=0, process_noise=False, observation_noise=True)
+    plant = sim.Plant(
+        model, seed=seed, process_noise=process_noise, observation_noise=True, process_noise_states="rates"
+    )
     plant.reset(model.state(theta=THETA0))
     for ev in events:
         plant.schedule(ev)
@@ -54,9 +52,6 @@ def closed_loop(model, ctrl, *, events=(), detect_k=None, ukf=None, monitor=None
     tip, ref, f, mode, est_tip = (np.zeros((K + 1, 2)), np.zeros((K + 1, 2)), np.zeros((K + 1, 2)), [], [])
     f_prev = np.zeros(2)
     detections = []
-    rng = np.random.default_rng(rate_noise_seed) if rate_noise_seed is not None else None
-    rates = np.r_[np.ones(2 * model.n_modes), np.zeros(2 * model.n_modes), 1.0, 1.0, 0.0, 0.0]
-    w_std = math.sqrt(model.params.process_noise_intensity * model.dt)
     for k in range(K + 1):
         t = k * model.dt
         v = plant.state
@@ -76,11 +71,7 @@ def closed_loop(model, ctrl, *, events=(), detect_k=None, ukf=None, monitor=None
         est_tip.append(model.tip_position(v_hat))
         mode.append(out.mode)
         if k < K:
-            if rng is None:
-                plant.step(out.f)
-            else:  # the plant's own noise is on every state: step the model and add W dt on the rates
-                v_next = model.step(plant.state, out.f) + rates * w_std * rng.standard_normal(model.n_state)
-                plant.reset(v_next)
+            plant.step(out.f)
             f_prev = out.f
     err = np.linalg.norm(tip - ref, axis=1)
     return dict(tip=tip, ref=ref, f=f, mode=mode, err=err, est_tip=np.array(est_tip), detections=detections)
@@ -114,10 +105,18 @@ def test_tracking_with_true_state(model, linearization):
     assert all(md is Mode.TRACKING for md in run["mode"])
 
 
-def test_process_noise_on_the_rates_only(model):
+@pytest.mark.parametrize("seed", [1, 2])
+def test_tracking_with_other_noise_seeds(model, seed):
     ctrl = TipController(model, load_config())
-    run = closed_loop(model, ctrl, rate_noise_seed=3)
-    print(f"\ntrue state, W on the rate states: {summary(run)}")
+    run = closed_loop(model, ctrl, seed=seed)
+    print(f"\ntrue state, seed {seed}: {summary(run)}")
+    assert_tracks(run)
+
+
+def test_tracking_without_process_noise(model):
+    ctrl = TipController(model, load_config())
+    run = closed_loop(model, ctrl, process_noise=False)
+    print(f"\ntrue state, no process noise: {summary(run)}")
     assert_tracks(run)
 
 
