@@ -56,6 +56,14 @@
     segment_times: [1.0, 1.0]      # s, one per waypoint segment
     suspend_on_collision: true     # suspend on a collision event (section 5.3)
     resume_from: "reference"       # "reference": re-plan from the held point (continuous); "tip": from the estimated tip
+    # Suspend reference (section 5.3): 0 = eq. (55) literally, frozen at (X_c, Y_c) at once (a step of the
+    # reference velocity); > 0 = brake from the path's reference state to rest at (X_c, Y_c) in this
+    # many s (quintic, continuous v_eq), then eq. (55). Beyond the paper; see BrakeToPoint.
+    suspend_brake_time: 0.0
+    # Hyperplane used while SUSPENDED (beyond the paper): q1, q5 of eq. (48) (beam-rate weights of
+    # links 1 and 2) for a design that damps the first beam mode the stop excites. = q1, q5: one design.
+    suspend_q1: 100000.0
+    suspend_q5: 500.0
     min_replan_time: 0.5   # s, shortest duration of a re-planned segment after resume
     watchdog_timeout: 0.02 # s of wall time without a valid estimate before the safe state (zero torque)
     collision_sync_timeout: 0.005  # s of wall time an estimate whose detector just fired waits for its collision event

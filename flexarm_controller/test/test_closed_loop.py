@@ -35,6 +35,13 @@ def model():
     return model_mod.FlexArmModel(params_mod.load_params(), n_modes=2)
 
 
+def _event_covariance(model):
+    """Diagonal the ukf node adds to P(k|k) on a collision event (its default config)."""
+    cfg = pytest.importorskip("flexarm_estimator.core.config")
+    est = cfg.build_estimator(cfg.parse_settings(cfg.load_defaults()), model=model)
+    return est.event_covariance
+
+
 def closed_loop(model, ctrl, *, events=(), detect_k=None, ukf=None, monitor=None, process_noise=True, seed=0):
     """Run 3 s; the controller gets the true state, or the UKF estimate if ``ukf`` is given.
 
@@ -61,6 +68,8 @@ def closed_loop(model, ctrl, *, events=(), detect_k=None, ukf=None, monitor=None
             if monitor is not None and monitor(res.r, res.nis).event:
                 detections.append(k)
                 ctrl.notify_collision(t)
+                # the estimator node's reaction (flexarm_estimator config event_covariance)
+                ukf.P = ukf.P + np.diag(_event_covariance(model))
         else:
             v_hat = v
             if detect_k is not None and k == detect_k:
@@ -208,12 +217,6 @@ def test_suspend_comes_to_rest_at_the_hold_point(collision_runs, name):
     assert run["dist"][-200:].max() <= 5e-3  # within 5 mm over the last 0.2 s of the run
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="stopping the 0.66 m/s motion at t_c on top of the impulse overshoots and the tip rings in "
-    "the first joint-locked beam mode (3.3 Hz, closed-loop damping ratio 0.07): up to ~28 mm from "
-    "(X_c, Y_c) after t_d + 0.5 s, not <= 5 mm; at rest within 2 mm by 3 s (issue #5 report)",
-)
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_suspend_holds_within_5_mm_from_half_a_second_after_detection(collision_runs, model, name):
     run = collision_runs(name)

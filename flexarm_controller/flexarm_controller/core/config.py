@@ -86,6 +86,9 @@ class ControllerConfig:
     suspend_on_collision: bool
     resume_from: str
     min_replan_time: float
+    suspend_brake_time: float
+    suspend_q1: float
+    suspend_q5: float
     watchdog_timeout: float
     collision_sync_timeout: float
 
@@ -195,6 +198,9 @@ def validate(values: Mapping[str, Any]) -> ControllerConfig:
     on_collision = _bool(values, "suspend_on_collision")
     resume_from = _choice(values, "resume_from", RESUME_FROM)
     min_replan = _num(values, "min_replan_time", positive=True)
+    brake = _num(values, "suspend_brake_time", nonneg=True)
+    sq1 = _num(values, "suspend_q1", nonneg=True)
+    sq5 = _num(values, "suspend_q5", nonneg=True)
     watchdog = _num(values, "watchdog_timeout", positive=True)
     sync = _num(values, "collision_sync_timeout", nonneg=True)
     return ControllerConfig(
@@ -218,6 +224,9 @@ def validate(values: Mapping[str, Any]) -> ControllerConfig:
         suspend_on_collision=on_collision,
         resume_from=resume_from,
         min_replan_time=min_replan,
+        suspend_brake_time=brake,
+        suspend_q1=sq1,
+        suspend_q5=sq5,
         watchdog_timeout=watchdog,
         collision_sync_timeout=sync,
     )

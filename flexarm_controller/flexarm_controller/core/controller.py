@@ -65,7 +65,9 @@ class TipController:
         self.kin = TwoLinkKinematics(model.L1, model.L2, cfg.elbow)
         try:
             traj = trajectory if trajectory is not None else build_trajectory(cfg)
-            self.supervisor = SuspendSupervisor(traj, self.kin, cfg.resume_from, cfg.min_replan_time)
+            self.supervisor = SuspendSupervisor(
+                traj, self.kin, cfg.resume_from, cfg.min_replan_time, brake_time=cfg.suspend_brake_time
+            )
         except ValueError as exc:
             raise ConfigError(TRAJECTORY_KEYS[cfg.trajectory_kind], str(exc)) from exc
         start = traj.points[0]
@@ -83,6 +85,23 @@ class TipController:
             self.law = SlidingModeLaw(self.design, cfg.F, cfg.delta, cfg.torque_limit)
         except ValueError as exc:
             raise ConfigError(str(exc).split(":")[0], str(exc)) from exc
+        # Beyond the paper: in SUSPENDED the same law (46)-(53) runs on a hyperplane designed with
+        # heavier beam-rate weights (suspend_q1, suspend_q5 for q1, q5 of eq. 48), which damps the
+        # first (3-4 Hz) beam mode that the stop of eq. (55) excites; tracking keeps its own S.
+        q_susp = list(cfg.q)
+        q_susp[0], q_susp[4] = cfg.suspend_q1, cfg.suspend_q5  # q1, q5
+        q_susp = tuple(q_susp)
+        if q_susp == tuple(cfg.q):
+            self.suspend_design, self.suspend_law = self.design, self.law
+        else:
+            self.suspend_design = design_for_model(
+                model,
+                q_susp,
+                cfg.linearization,
+                start_angles=self.kin.inverse(start),
+                angles=cfg.linearization_angles,
+            )
+            self.suspend_law = SlidingModeLaw(self.suspend_design, cfg.F, cfg.delta, cfg.torque_limit)
         #: spectral radius of the linearised sampled loop (>= 1: the gains are too high for dt)
         self.sampled_radius = sampled_loop_radius(self.design, cfg.F, cfg.delta, self.dt)
         self._tips: OrderedDict[int, np.ndarray] = OrderedDict()  # estimated tip by sample index
@@ -135,7 +154,7 @@ class TipController:
             self.last_message = self._suspend_on_collision(t, tip)
         ref, _jr, v_eq = self.reference(t)
         v_e = v_hat - v_eq  # eq. (41)
-        out = self.law(v_e)
+        out = (self.suspend_law if self.mode is Mode.SUSPENDED else self.law)(v_e)
         self.commands += 1
         if out.saturated:
             self.saturated_commands += 1

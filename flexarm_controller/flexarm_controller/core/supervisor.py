@@ -27,7 +27,7 @@ from enum import StrEnum
 import numpy as np
 
 from .kinematics import TwoLinkKinematics
-from .trajectory import FixedPoint, TipReference, Trajectory
+from .trajectory import BrakeToPoint, FixedPoint, TipReference, Trajectory
 
 RESUME_FROM = ("reference", "tip")
 
@@ -53,6 +53,7 @@ class SuspendSupervisor:
         resume_from: str = "reference",
         min_replan_time: float = 0.5,
         margin: float = 1e-4,
+        brake_time: float = 0.0,
     ) -> None:
         if resume_from not in RESUME_FROM:
             raise ValueError(f"resume_from: must be one of {RESUME_FROM}, got {resume_from!r}")
@@ -63,6 +64,9 @@ class SuspendSupervisor:
         self.resume_from = resume_from
         self.min_replan_time = float(min_replan_time)
         self.margin = float(margin)
+        if not (math.isfinite(brake_time) and brake_time >= 0.0):
+            raise ValueError(f"brake_time: must be >= 0 s, got {brake_time}")
+        self.brake_time = float(brake_time)  # 0: eq. (55) literally (reference frozen at once)
         self.mode = Mode.TRACKING
         self.trajectory: Trajectory = trajectory
         self.hold_position: np.ndarray | None = None  # (X_c, Y_c), eq. (54)
@@ -99,7 +103,12 @@ class SuspendSupervisor:
             return False, "suspend: tip position is not finite"
         p, note = self._clamp(p)
         self._interrupted = self.trajectory
-        self.trajectory = FixedPoint(p, self.min_replan_time)
+        if self.brake_time > 0.0:
+            self.trajectory = BrakeToPoint(
+                self.trajectory.sample(t), t, p, self.brake_time, self.min_replan_time
+            )
+        else:
+            self.trajectory = FixedPoint(p, self.min_replan_time)
         self.hold_position = p.copy()
         self.suspend_time = float(t)
         self.mode = Mode.SUSPENDED

@@ -99,6 +99,73 @@ class FixedPoint(Trajectory):
         return -math.inf
 
 
+class BrakeToPoint(Trajectory):
+    """Suspend reference with a continuous start: brake from the current reference state to rest at a point.
+
+    Beyond the paper: eq. (55) freezes the reference at (X_c, Y_c) at once, a step of the
+    reference velocity from the path's (up to 0.66 m/s) to zero that saturates the motors and
+    rings the beams. Here the reference leaves the interrupted path with its position,
+    velocity and acceleration at t0 (so v_eq of section 5.1 is continuous) and reaches the
+    hold point at rest after ``brake_time`` s along a quintic Hermite per axis; from then on it
+    is eq. (55) exactly. ``brake_time = 0`` is not allowed here (use FixedPoint).
+    """
+
+    def __init__(
+        self,
+        start: TipReference,
+        t0: float,
+        point: Sequence[float],
+        brake_time: float,
+        min_move_time: float = 0.5,
+    ) -> None:
+        if not (math.isfinite(brake_time) and brake_time > 0.0):
+            raise ValueError(f"brake_time: must be > 0 s, got {brake_time}")
+        self._t0, self._T = float(t0), float(brake_time)
+        self._p1 = np.asarray(point, dtype=float).reshape(2).copy()
+        p0 = np.asarray(start.p, dtype=float).reshape(2)
+        v0 = np.asarray(start.dp, dtype=float).reshape(2) * self._T  # d/dtau
+        a0 = np.asarray(start.ddp, dtype=float).reshape(2) * self._T**2
+        h = self._p1 - p0
+        # quintic Hermite: p(0) = p0, p'(0) = v0, p''(0) = a0, p(1) = p1, p'(1) = p''(1) = 0
+        self._c = np.stack(
+            [
+                p0,
+                v0,
+                0.5 * a0,
+                10 * h - 6 * v0 - 1.5 * a0,
+                -15 * h + 8 * v0 + 1.5 * a0,
+                6 * h - 3 * v0 - 0.5 * a0,
+            ]
+        )
+        self._fixed = FixedPoint(self._p1, min_move_time)
+
+    def sample(self, t: float) -> TipReference:
+        """Reference at time t (s): the braking quintic, then the fixed point."""
+        tau = (float(t) - self._t0) / self._T
+        if tau >= 1.0:
+            return self._fixed.sample(t)
+        tau = max(tau, 0.0)
+        c, T = self._c, self._T
+        pw = np.array([1.0, tau, tau**2, tau**3, tau**4, tau**5])
+        d1 = np.array([0.0, 1.0, 2 * tau, 3 * tau**2, 4 * tau**3, 5 * tau**4])
+        d2 = np.array([0.0, 0.0, 2.0, 6 * tau, 12 * tau**2, 20 * tau**3])
+        return TipReference(pw @ c, (d1 @ c) / T, (d2 @ c) / T**2)
+
+    def remaining(self, t_cut: float, start: Sequence[float], t_start: float) -> Trajectory:
+        """As for the fixed point: move from ``start`` back to the hold point."""
+        return self._fixed.remaining(t_cut, start, t_start)
+
+    @property
+    def points(self) -> np.ndarray:
+        """The hold point, shape (1, 2)."""
+        return self._fixed.points
+
+    @property
+    def end_time(self) -> float:
+        """Time (s) at which the reference is at rest at the hold point."""
+        return self._t0 + self._T
+
+
 class WaypointTrajectory(Trajectory):
     """Straight segments between waypoints, each with the quintic law (stops at every waypoint).
 
