@@ -2,7 +2,7 @@
 # ros2_ws/activate, which keeps DDS on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)
 # and sets the project's ROS_DOMAIN_ID.
 SHELL := /bin/bash
-.SHELLFLAGS := -eu -o pipefail -c
+.SHELLFLAGS := -e -o pipefail -c
 ACT := source ros2_ws/activate
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= 42
