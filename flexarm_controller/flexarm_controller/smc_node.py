@@ -94,6 +94,16 @@ class SmcNode(Node):
         self.create_subscription(StateEstimate, TOPICS["state_estimate"], self._on_estimate, DATA_QOS)
         self.create_subscription(CollisionEvent, TOPICS["collision"], self._on_collision, DATA_QOS)
         self.create_service(SetSuspend, SERVICES["set_suspend"], self._on_set_suspend)
+        # Messages built once and refilled every sample (no per-sample message construction;
+        # rclpy serializes at publish, so reusing them is safe).
+        self._cmd = TorqueCommand()
+        self._cmd.header.frame_id = BASE_FRAME
+        self._ref = PointStamped()
+        self._ref.header.frame_id = BASE_FRAME
+        self._status = ControllerStatus()
+        self._status.header.frame_id = BASE_FRAME
+        self._status.hold_position.x, self._status.hold_position.y = NAN_POINT
+        self._hold_point = (None, NAN_POINT)  # (hold_position array, its (x, y)) last published
 
         # counters (ControllerStatus)
         self.commands_sent = 0
@@ -141,14 +151,15 @@ class SmcNode(Node):
                 raise
 
     def _publish_status(self, stamp: Any) -> None:
-        msg = ControllerStatus()
+        msg = self._status
         msg.header.stamp = stamp
-        msg.header.frame_id = BASE_FRAME
         msg.mode = self.ctrl.mode.value
         msg.watchdog_active = self.watchdog_active
         hp = self.ctrl.hold_position
-        hp = NAN_POINT if hp is None else (float(hp[0]), float(hp[1]))
-        msg.hold_position = Point(x=hp[0], y=hp[1], z=0.0)
+        if hp is not self._hold_point[0]:  # the hold point changes on suspend only
+            xy = NAN_POINT if hp is None else (float(hp[0]), float(hp[1]))
+            self._hold_point = (hp, xy)
+            msg.hold_position.x, msg.hold_position.y = xy
         msg.sigma_norm = float(self._last_sigma)
         msg.commands_sent = self.commands_sent
         msg.saturated_commands = self.ctrl.saturated_commands
@@ -157,10 +168,10 @@ class SmcNode(Node):
         self._publish(self.pub_status, msg)
 
     def _publish_command(self, stamp: Any, f: Sequence[float]) -> None:
-        cmd = TorqueCommand()
+        cmd = self._cmd
         cmd.header.stamp = stamp
-        cmd.header.frame_id = BASE_FRAME
-        cmd.torque = [float(f[0]), float(f[1])]
+        cmd.torque[0] = float(f[0])
+        cmd.torque[1] = float(f[1])
         self._publish(self.pub_cmd, cmd)
         self.commands_sent += 1
 
@@ -218,15 +229,16 @@ class SmcNode(Node):
             self.watchdog_active = False
             self.get_logger().info(f"watchdog: estimates back at t = {t_ns * 1e-9:.3f} s, control resumed")
         if out.saturated:
+            # formatted only when logged (numpy's str costs ~0.1 ms, here at up to 1 kHz)
             self._throttle(
-                "sat", self.get_logger().warning, f"torque saturated: {out.f_raw} N m -> {out.f} N m"
+                "sat", self.get_logger().warning, lambda: f"torque saturated: {out.f_raw} N m -> {out.f} N m"
             )
         stamp = msg.header.stamp
         self._publish_command(stamp, out.f)
-        ref = PointStamped()
+        ref = self._ref
         ref.header.stamp = stamp
-        ref.header.frame_id = BASE_FRAME
-        ref.point = Point(x=float(out.reference[0]), y=float(out.reference[1]), z=0.0)
+        ref.point.x = float(out.reference[0])
+        ref.point.y = float(out.reference[1])
         self._publish(self.pub_ref, ref)
         self._publish_status(stamp)
 

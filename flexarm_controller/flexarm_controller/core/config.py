@@ -89,6 +89,8 @@ class ControllerConfig:
     suspend_brake_time: float
     suspend_q1: float
     suspend_q5: float
+    suspend_recovery_q: tuple[float, ...]
+    suspend_recovery_sigma: tuple[float, float]
     watchdog_timeout: float
     collision_sync_timeout: float
 
@@ -201,6 +203,14 @@ def validate(values: Mapping[str, Any]) -> ControllerConfig:
     brake = _num(values, "suspend_brake_time", nonneg=True)
     sq1 = _num(values, "suspend_q1", nonneg=True)
     sq5 = _num(values, "suspend_q5", nonneg=True)
+    rq = _vec(values, "suspend_recovery_q", 12)
+    if any(x < 0.0 for x in rq):
+        raise ConfigError("suspend_recovery_q", f"weights must be >= 0, got {rq}")
+    rs = _vec(values, "suspend_recovery_sigma", 2)
+    if rs[0] < 0.0 or rs[1] < 0.0 or (rs[0] > 0.0 and rs[1] > rs[0]):
+        raise ConfigError(
+            "suspend_recovery_sigma", f"needs [on, off] with 0 <= off <= on (on = 0: off), got {rs}"
+        )
     watchdog = _num(values, "watchdog_timeout", positive=True)
     sync = _num(values, "collision_sync_timeout", nonneg=True)
     return ControllerConfig(
@@ -227,6 +237,8 @@ def validate(values: Mapping[str, Any]) -> ControllerConfig:
         suspend_brake_time=brake,
         suspend_q1=sq1,
         suspend_q5=sq5,
+        suspend_recovery_q=tuple(rq),
+        suspend_recovery_sigma=(rs[0], rs[1]),
         watchdog_timeout=watchdog,
         collision_sync_timeout=sync,
     )

@@ -102,6 +102,29 @@ class TipController:
                 angles=cfg.linearization_angles,
             )
             self.suspend_law = SlidingModeLaw(self.suspend_design, cfg.F, cfg.delta, cfg.torque_limit)
+        # Beyond the paper: recovery hyperplane for a hard hit. After a 1 N s impulse the post-impact
+        # state puts ||sigma|| of the suspend hyperplane in the thousands; its law (53) then asks for
+        # ~1e3 N m, the per-joint clip at torque_limit turns the coupled command and the loop diverges
+        # (tip thrown 0.2-0.9 m). While ||S_susp v_e|| > suspend_recovery_sigma[0] (until it falls
+        # below [1]) the same law (46)-(53) runs on a hyperplane designed with suspend_recovery_q
+        # (heavy joint-rate weights q9, q11: slow joints, no centrifugal pumping of the beams), with
+        # the torque vector scaled instead of clipped. sigma_on = 0 switches it off.
+        self.recovery_on, self.recovery_off = cfg.suspend_recovery_sigma
+        self.recovery_design: SMCDesign | None = None
+        self.recovery_law: SlidingModeLaw | None = None
+        if self.recovery_on > 0.0:
+            self.recovery_design = design_for_model(
+                model,
+                cfg.suspend_recovery_q,
+                cfg.linearization,
+                start_angles=self.kin.inverse(start),
+                angles=cfg.linearization_angles,
+            )
+            self.recovery_law = SlidingModeLaw(
+                self.recovery_design, cfg.F, cfg.delta, cfg.torque_limit, saturation="scale"
+            )
+        self.recovering = False  # the recovery law is active (SUSPENDED only)
+        self.recovery_samples = 0
         #: spectral radius of the linearised sampled loop (>= 1: the gains are too high for dt)
         self.sampled_radius = sampled_loop_radius(self.design, cfg.F, cfg.delta, self.dt)
         self._tips: OrderedDict[int, np.ndarray] = OrderedDict()  # estimated tip by sample index
@@ -154,7 +177,19 @@ class TipController:
             self.last_message = self._suspend_on_collision(t, tip)
         ref, _jr, v_eq = self.reference(t)
         v_e = v_hat - v_eq  # eq. (41)
-        out = (self.suspend_law if self.mode is Mode.SUSPENDED else self.law)(v_e)
+        if self.mode is Mode.SUSPENDED:
+            out = self.suspend_law(v_e)
+            if self.recovery_law is not None:
+                if out.sigma_norm > self.recovery_on:
+                    self.recovering = True
+                elif out.sigma_norm < self.recovery_off:
+                    self.recovering = False
+                if self.recovering:
+                    out = self.recovery_law(v_e)
+                    self.recovery_samples += 1
+        else:
+            self.recovering = False
+            out = self.law(v_e)
         self.commands += 1
         if out.saturated:
             self.saturated_commands += 1

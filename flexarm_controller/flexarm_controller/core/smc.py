@@ -12,6 +12,9 @@ import numpy as np
 
 from .design import SMCDesign
 
+#: saturation modes of ``SlidingModeLaw``: per-joint clipping, or scaling of the torque vector
+SATURATIONS = ("clip", "scale")
+
 
 @dataclass(frozen=True)
 class LawOutput:
@@ -29,7 +32,12 @@ class SlidingModeLaw:
 
     ``F`` (N m) is the nonlinear gain, ``delta`` (> 0, units of sigma) the
     boundary-layer constant; ``torque_limit`` (N m, per joint, > 0 or inf)
-    clips each component. F must satisfy condition (51) for the design's
+    limits the command. ``saturation`` says how: ``"clip"`` clips each
+    component (the default), ``"scale"`` scales the whole vector down until
+    every component is within its limit, which keeps the direction of the
+    coupled command (beyond the paper, which gives no limit; used by the
+    recovery hyperplane of the suspend control, see ``TipController``).
+    F must satisfy condition (51) for the design's
     S B_e: F > 0 for S B_e positive definite, F < 0 for negative definite
     (F = 0 is allowed: equivalent control only).
     """
@@ -40,6 +48,7 @@ class SlidingModeLaw:
         F: float = 1.0,
         delta: float = 0.5,
         torque_limit: Sequence[float] = (math.inf, math.inf),
+        saturation: str = "clip",
     ) -> None:
         if not math.isfinite(F):
             raise ValueError(f"F: must be finite, got {F}")
@@ -55,6 +64,9 @@ class SlidingModeLaw:
             raise ValueError(
                 f"torque_limit: need two positive limits in N m (inf allowed), got {torque_limit}"
             )
+        if saturation not in SATURATIONS:
+            raise ValueError(f"saturation: must be one of {SATURATIONS}, got {saturation!r}")
+        self.saturation = saturation
         self.design = design
         self.F = float(F)
         self.delta = float(delta)
@@ -67,6 +79,10 @@ class SlidingModeLaw:
         sigma = self._S @ v_e  # eq. (52)
         nrm = math.sqrt(float(sigma @ sigma))
         f_raw = -(self._K @ v_e) - (self.F / (nrm + self.delta)) * sigma  # eq. (53)
-        f = np.minimum(np.maximum(f_raw, -self.torque_limit), self.torque_limit)
+        if self.saturation == "scale":
+            r = float(np.max(np.abs(f_raw) / self.torque_limit))
+            f = f_raw / r if r > 1.0 else f_raw
+        else:
+            f = np.minimum(np.maximum(f_raw, -self.torque_limit), self.torque_limit)
         saturated = bool(np.any(f != f_raw))
         return LawOutput(f=f, f_raw=f_raw, sigma=sigma, sigma_norm=nrm, saturated=saturated)
