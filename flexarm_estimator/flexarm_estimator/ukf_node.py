@@ -34,7 +34,6 @@ from flexarm_sim.ros_common import (
     run_node,
     stamp_to_ns,
 )
-from geometry_msgs.msg import Point
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -80,6 +79,11 @@ class UkfNode(Node):
         self.create_subscription(JointState, TOPICS["potentiometer"], self._on_potentiometer, DATA_QOS)
         self.create_subscription(TorqueCommand, TOPICS["torque_command"], self._on_torque, DATA_QOS)
         self.create_service(Trigger, SERVICES["ukf_reset"], self._on_reset)
+        # The estimate message is built once and refilled every sample (rclpy serializes at
+        # publish, so reusing it is safe): no per-sample message construction.
+        self._est_msg = StateEstimate()
+        self._est_msg.header.frame_id = BASE_FRAME
+        self._est_msg.tip.z = 0.0
         thr = self.estimator.monitor.threshold
         self.get_logger().info(
             f"ukf: N={s.modes}, n={self.model.n_state}, dt={self.model.dt} s, kappa={s.kappa}, "
@@ -154,12 +158,12 @@ class UkfNode(Node):
         sel = mon.selected
         e = self.estimator
         stamp = ns_to_stamp(est.t_ns)
-        msg = StateEstimate()
+        msg = self._est_msg
         msg.header.stamp = stamp
-        msg.header.frame_id = BASE_FRAME
         msg.state = array.array("d", r.x)
         msg.covariance_diagonal = array.array("d", np.diagonal(r.P))
-        msg.tip = Point(x=float(est.tip[0]), y=float(est.tip[1]), z=0.0)
+        msg.tip.x = float(est.tip[0])
+        msg.tip.y = float(est.tip[1])
         msg.residual_r = r.r
         msg.nis = r.nis
         msg.detector = mon.method

@@ -10,6 +10,7 @@ packages. Every node of the graph uses these helpers so the topic contract of
 from __future__ import annotations
 
 import math
+import os
 import signal
 import time
 from collections.abc import Callable, Sequence
@@ -109,11 +110,17 @@ class Throttle:
         self._last: dict[str, float] = {}
         self.suppressed: dict[str, int] = {}
 
-    def __call__(self, key: str, log: Callable[[str], Any], text: str) -> None:
-        """Log ``text`` under ``key`` unless the same key logged less than a period ago."""
+    def __call__(self, key: str, log: Callable[[str], Any], text: str | Callable[[], str]) -> None:
+        """Log ``text`` under ``key`` unless the same key logged less than a period ago.
+
+        ``text`` may be a callable returning the text: it is then only called (formatted)
+        when the line is logged, not for every suppressed one (per-sample call sites).
+        """
         now = time.monotonic()
         if now - self._last.get(key, -math.inf) >= self.period_s:
             extra = self.suppressed.pop(key, 0)
+            if callable(text):
+                text = text()
             log(text + (f" (+{extra} similar suppressed)" if extra else ""))
             self._last[key] = now
         else:
@@ -146,6 +153,36 @@ def spin_until_done(executor: Any, nodes: Sequence[Any], poll_s: float = 0.1) ->
         executor.spin_once(timeout_sec=poll_s)
 
 
+def _spin_profiled(executor: Any, nodes: Sequence[Any]) -> None:
+    """``spin_until_done``; under cProfile when ``FLEXARM_PROFILE_DIR`` is set (a diagnostic).
+
+    The profile goes to ``$FLEXARM_PROFILE_DIR/<node names>.<pid>.pstats`` and the
+    process CPU time (user, system, s) and wall time of the spin to a ``.cpu`` file next
+    to it; ``FLEXARM_PROFILE=cpu`` writes only the ``.cpu`` file (no cProfile overhead).
+    """
+    out = os.environ.get("FLEXARM_PROFILE_DIR")
+    if not out:
+        spin_until_done(executor, nodes)
+        return
+    import cProfile
+
+    name = "+".join(n.get_name() for n in nodes) + f".{os.getpid()}"
+    t0 = os.times()
+    prof = None if os.environ.get("FLEXARM_PROFILE") == "cpu" else cProfile.Profile()
+    try:
+        if prof is None:
+            spin_until_done(executor, nodes)
+        else:
+            prof.runcall(spin_until_done, executor, nodes)
+    finally:
+        t1 = os.times()
+        os.makedirs(out, exist_ok=True)
+        if prof is not None:
+            prof.dump_stats(os.path.join(out, name + ".pstats"))
+        with open(os.path.join(out, name + ".cpu"), "w", encoding="utf-8") as fh:
+            fh.write(f"{t1.user - t0.user:.3f} {t1.system - t0.system:.3f} {t1.elapsed - t0.elapsed:.3f}\n")
+
+
 def run_nodes(
     node_factories: Sequence[Callable[[], Any]], args: Sequence[str] | None = None, executor: str = "events"
 ) -> int:
@@ -173,7 +210,7 @@ def run_nodes(
         ex = make_executor(executor)
         for n in nodes:
             ex.add_node(n)
-        spin_until_done(ex, nodes)
+        _spin_profiled(ex, nodes)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -173,14 +173,22 @@ class GraphMonitor:
         self.last_data_wall = None
         self.collisions: list[Any] = []
         qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+        # The progress topic comes at 1 kHz: it is not run by the executor (a callback per
+        # message cost the launcher about 0.4 ms of CPU per sample, taken from the loop on a
+        # 2-core machine); ``spin`` takes the newest message of its depth-1 queue instead.
+        polled = _PolledGroup()
         if progress_topic == "/clock":
             from rosgraph_msgs.msg import Clock
 
-            self.node.create_subscription(Clock, "/clock", lambda m: self._time(m.clock), qos)
+            self._progress_sub = _clock_subscription(self.node, Clock, qos, polled)
+            self._stamp_of = lambda m: m.clock
         else:
             from flexarm_msgs.msg import Strain
 
-            self.node.create_subscription(Strain, progress_topic, lambda m: self._time(m.header.stamp), qos)
+            self._progress_sub = self.node.create_subscription(
+                Strain, progress_topic, _never_called, qos, callback_group=polled
+            )
+            self._stamp_of = lambda m: m.header.stamp
         from flexarm_sim.ros_common import DATA_QOS
 
         self.node.create_subscription(CollisionEvent, "collision", self.collisions.append, DATA_QOS)
@@ -193,11 +201,26 @@ class GraphMonitor:
         """Absolute topic name in the graph namespace."""
         return name if name.startswith("/") else f"{self.ns}/{name}"
 
+    def _take_progress(self) -> None:
+        """Take the waiting progress message(s) of the polled subscription; the newest sets the time."""
+        sub = self._progress_sub
+        for _ in range(100):
+            try:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, False)
+            except Exception:  # noqa: BLE001 (context shut down while taking)
+                return
+            if taken is None:
+                return
+            self._time(self._stamp_of(taken[0]))
+
     def spin(self, seconds: float) -> None:
-        """Process callbacks for ``seconds``."""
+        """Process callbacks for ``seconds`` (and take the progress messages every 50 ms at most)."""
         end = time.monotonic() + seconds
         while time.monotonic() < end and self.rclpy.ok():
+            self._take_progress()
             self.rclpy.spin_once(self.node, timeout_sec=max(0.0, min(0.05, end - time.monotonic())))
+        self._take_progress()
 
     def unmatched(self, needs: dict[str, tuple[int, int]]) -> list[str]:
         """Which topics lack publishers/subscribers: needs = {topic: (min_pubs, min_subs)}."""
@@ -230,6 +253,61 @@ class GraphMonitor:
         """Destroy the node and shut rclpy down."""
         self.node.destroy_node()
         self.rclpy.try_shutdown()
+
+
+def _PolledGroup() -> Any:  # noqa: N802 (a class factory)
+    """A callback group whose entities the executor never waits on nor runs (they are polled)."""
+    from rclpy.callback_groups import CallbackGroup
+
+    class PolledGroup(CallbackGroup):
+        def can_execute(self, entity: Any) -> bool:
+            return False
+
+        def beginning_execution(self, entity: Any) -> bool:
+            return False
+
+        def ending_execution(self, entity: Any) -> None:
+            return None
+
+    return PolledGroup()
+
+
+#: Content filter of the launcher's /clock subscription: the first sample of every 0.1 s of
+#: simulated time (nanosec in [j * 1e8, j * 1e8 + 1e6)), 10 messages per simulated second
+#: instead of 1000. Fast DDS filters on the writer's side, so the other samples are not
+#: even sent to the launcher (each delivery wakes threads in both processes).
+CLOCK_FILTER = " OR ".join(
+    f"(clock.nanosec >= {j * 100_000_000} AND clock.nanosec < {j * 100_000_000 + 1_000_000})"
+    for j in range(10)
+)
+
+
+def _clock_subscription(node: Any, clock_type: Any, qos: Any, group: Any) -> Any:
+    """The polled /clock subscription, content filtered (CLOCK_FILTER) where the RMW supports it."""
+    try:
+        from rclpy.subscription_content_filter_options import ContentFilterOptions
+
+        sub = node.create_subscription(
+            clock_type,
+            "/clock",
+            _never_called,
+            qos,
+            callback_group=group,
+            content_filter_options=ContentFilterOptions(
+                filter_expression=CLOCK_FILTER, expression_parameters=[]
+            ),
+        )
+        if sub.is_cft_enabled:
+            return sub
+        node.destroy_subscription(sub)
+    except Exception:  # noqa: BLE001 (an RMW without content filters: every sample, still polled)
+        pass
+    return node.create_subscription(clock_type, "/clock", _never_called, qos, callback_group=group)
+
+
+def _never_called(_msg: Any) -> None:
+    """Callback of a polled subscription (the executor never runs it)."""
+    raise AssertionError("polled subscription callback called")
 
 
 def _needs(record: bool, sim: bool) -> dict[str, tuple[int, int]]:
