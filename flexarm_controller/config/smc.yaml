@@ -67,14 +67,16 @@
     # Recovery hyperplane for a hard hit (beyond the paper; see TipController): while
     # ||sigma|| of the suspend hyperplane exceeds suspend_recovery_sigma[0] (until it drops below [1])
     # law (53) runs on a hyperplane from these q1..q12 (heavy joint-rate weights q9, q11 = 1e5,
-    # angle weights q10, q12 = 5e6, q1 = 1e4, q5 = 1e3), torque vector scaled, not clipped, at
+    # angle weights q10, q12 = 5e6, q1 = q5 = 1e4), torque vector scaled, not clipped, at
     # torque_limit. Without it a 1 N s hit on link 1 (paper_collision) saturates the clipped suspend
-    # law and the tip is thrown 0.2-0.9 m; with it the tip is held within ~35 mm (+1 N s) / ~17 mm
-    # (-1 N s) from t_d + 0.5 s, slowly converging (13 mm / 7 mm at 3 s), i.e. not the 5 mm goal:
-    # the first beam mode carries ~85 mm of tip vibration and the 20 N m limit cannot remove it in
-    # 0.5 s with this structure. A 0.1 N s hit never reaches sigma_on (unchanged, 2.9 mm).
+    # law and the tip is thrown 0.2-0.9 m; with it (true state / UKF + NIS, offline) the tip stays
+    # within ~27 mm (+1 N s) / ~14 mm (-1 N s) of (X_c, Y_c) from t_d + 0.5 s and is ~4 mm off at
+    # 3 s: NOT the 5 mm goal. The error left is beam-1 vibration (first mode, ~85 mm of tip
+    # deflection free), damped by a torque that stays saturated; a higher torque_limit does not
+    # help (50 N m: ~100 mm, 100 N m: ~130 mm; the faster joint motion excites the beams more).
+    # A 0.1 N s hit never reaches sigma_on (unchanged, 2.9 mm).
     # sigma_on = 0 switches the recovery off.
-    suspend_recovery_q: [1.0e+4, 1000.0, 0.5, 0.01, 1000.0, 1000.0, 0.5, 0.01, 1.0e+5, 5.0e+6, 1.0e+5, 5.0e+6]
+    suspend_recovery_q: [1.0e+4, 1000.0, 0.5, 0.01, 1.0e+4, 1000.0, 0.5, 0.01, 1.0e+5, 5.0e+6, 1.0e+5, 5.0e+6]
     suspend_recovery_sigma: [500.0, 100.0]
     min_replan_time: 0.5   # s, shortest duration of a re-planned segment after resume
     watchdog_timeout: 0.02 # s of wall time without a valid estimate before the safe state (zero torque)

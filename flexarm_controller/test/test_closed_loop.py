@@ -155,7 +155,7 @@ def collision_runs(model):
     """Section 6.2 runs (impulse on link 1, x = 0.15 m, t_c = 1 s, 0.1 N s), computed once.
 
     0.1 N s is the impulse of issue #5 and of the nis_collision scenario; design.md's default
-    is now 1.0 N s (for the paper's r(k) detector), which this design cannot absorb (report).
+    is now 1.0 N s (for the paper's r(k) detector): see ``hard_hit_runs`` (held within ~27 mm).
 
     The impulse acts at the end of step 999 -> 1000; y(1001) is the first sample that shows
     it (design.md), so a detector can fire at k = 1001 at the earliest. "true1"/"true5": the
@@ -257,3 +257,61 @@ def test_resume_after_suspend_reaches_the_goal(model):
     )
     assert errs[-1] < 1e-3
     assert errs[3000:].max() < 3e-3  # the resumed motion is tracked again (3 mm: the tracking target)
+
+
+@pytest.fixture(scope="module")
+def hard_hit_runs(model):
+    """The paper_collision hit: 1.0 N s (either sign) on link 1, x = 0.15 m, t_c = 1 s, UKF + NIS detector.
+
+    Returns ``get(impulse, recovery=True)`` -> (run, max tip distance from the hold point from
+    t_d + 0.5 s on, in m); ``recovery=False`` switches the recovery hyperplane off.
+    """
+    cache = {}
+    ukf_mod = pytest.importorskip("flexarm_estimator.core.ukf")
+    det_mod = pytest.importorskip("flexarm_estimator.core.detectors")
+
+    def get(impulse, recovery=True):
+        key = (impulse, recovery)
+        if key not in cache:
+            ov = {} if recovery else {"suspend_recovery_sigma": [0.0, 0.0]}
+            ctrl = TipController(model, load_config(overrides=ov))
+            ukf = ukf_mod.FlexArmUKF(model, v0=model.state(theta=THETA0))
+            monitor = det_mod.CollisionMonitor(method="nis", dt=model.dt)
+            imp = sim.Impulse(link=1, position=0.15, time=1.0, impulse=impulse)
+            run = closed_loop(model, ctrl, events=[imp], ukf=ukf, monitor=monitor)
+            assert run["detections"], f"{impulse} N s: no detection"
+            k_det = run["detections"][0]
+            dist = np.linalg.norm(run["tip"] - run["est_tip"][k_det], axis=1)
+            run["k_det"], run["dist"], run["recovery_samples"] = k_det, dist, ctrl.recovery_samples
+            hold_max = float(dist[k_det + round(0.5 / model.dt) :].max())
+            print(
+                f"\n{impulse:+.1f} N s, recovery {recovery}: detection at k = {k_det}, max distance "
+                f"from the hold point after t_d + 0.5 s {1e3 * hold_max:.1f} mm, final "
+                f"{1e3 * dist[-1]:.2f} mm, recovery samples {ctrl.recovery_samples}"
+            )
+            cache[key] = (run, hold_max)
+        return cache[key]
+
+    return get
+
+
+@pytest.mark.parametrize("impulse", [1.0, -1.0])
+def test_hard_hit_is_held_with_the_recovery_hyperplane(hard_hit_runs, impulse):
+    """1.0 N s: detected at k = 1001, suspended and held near (X_c, Y_c) (recovery hyperplane on)."""
+    run, hold_max = hard_hit_runs(impulse)
+    assert run["k_det"] == 1001
+    assert run["recovery_samples"] > 0
+    assert hold_max <= 0.035  # ~27 mm (+1 N s) / ~14 mm (-1 N s): bounded, not the 5 mm goal
+    assert run["dist"][-1] <= 0.008  # converging (~4 mm at 3 s)
+
+
+def test_hard_hit_throws_the_tip_without_the_recovery_hyperplane(hard_hit_runs):
+    """Without it the clipped suspend law saturates and the tip is thrown (the failure it fixes)."""
+    _run, hold_max = hard_hit_runs(1.0, recovery=False)
+    assert hold_max > 0.1
+
+
+@pytest.mark.xfail(strict=True, reason="1 N s: held within ~27 mm, not 5 mm (beam vibration; saturated)")
+def test_hard_hit_is_held_within_5_mm_from_half_a_second_after_detection(hard_hit_runs):
+    _run, hold_max = hard_hit_runs(1.0)
+    assert hold_max <= 5e-3

@@ -108,7 +108,8 @@ class TipController:
         # (tip thrown 0.2-0.9 m). While ||S_susp v_e|| > suspend_recovery_sigma[0] (until it falls
         # below [1]) the same law (46)-(53) runs on a hyperplane designed with suspend_recovery_q
         # (heavy joint-rate weights q9, q11: slow joints, no centrifugal pumping of the beams), with
-        # the torque vector scaled instead of clipped. sigma_on = 0 switches it off.
+        # the torque vector scaled instead of clipped. sigma_on = 0 switches it off. It bounds the
+        # hold error of a 1 N s hit (~27 mm instead of 0.9 m) but does not reach 5 mm (smc.yaml).
         self.recovery_on, self.recovery_off = cfg.suspend_recovery_sigma
         self.recovery_design: SMCDesign | None = None
         self.recovery_law: SlidingModeLaw | None = None
