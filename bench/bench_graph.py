@@ -7,8 +7,8 @@ Prints, for the 3 s paper_collision scenario recorded to a bag:
   real-time factor (simulated s / wall s, measured between plant start and plant end
   by the launcher);
 - realtime mode: the share of samples whose torque command arrived before the
-  next sample (1 - (late + missing) / samples, from the plant's counters in the
-  last ground_truth message).
+  next sample (1 - missing / intervals, from the plant's counters in the last
+  ground_truth message).
 """
 
 from __future__ import annotations
@@ -65,7 +65,9 @@ def main() -> int:
         bag = tmp / "realtime"
         rtf, _ = run(["--mode", "realtime"], bag)
         n, late, missing = last_counters(bag)
-        on_time = 1.0 - (late + missing) / max(1, n - 1)
+        # a sample interval whose new command had not arrived at its deadline is "missing" (the plant
+        # held the previous torque); "late" counts commands that arrived after their interval began
+        on_time = 1.0 - missing / max(1, n - 1)
         print(
             f"{'realtime, separate processes':32s} samples {n}, late {late}, missing {missing}, "
             f"on time {100 * on_time:.2f} %  (target >= 99 %)"
