@@ -127,6 +127,28 @@ class Throttle:
             self.suppressed[key] = self.suppressed.get(key, 0) + 1
 
 
+def polled_callback_group() -> Any:
+    """A callback group whose entities the executor never waits on nor runs: the owner polls them.
+
+    Used for high-rate subscriptions whose messages are taken in batches on a timer
+    (``take`` on the subscription) instead of one executor callback per message:
+    the recorder's raw subscriptions and the launcher's ``/clock``.
+    """
+    from rclpy.callback_groups import CallbackGroup
+
+    class PolledGroup(CallbackGroup):
+        def can_execute(self, entity: Any) -> bool:
+            return False
+
+        def beginning_execution(self, entity: Any) -> bool:
+            return False
+
+        def ending_execution(self, entity: Any) -> None:
+            return None
+
+    return PolledGroup()
+
+
 def make_executor(kind: str = "events") -> Any:
     """Return an rclpy executor: ``"events"`` (EventsExecutor, lowest latency) or ``"single"``."""
     if kind == "events":

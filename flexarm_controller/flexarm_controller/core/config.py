@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from flexarm_sim.core.params import flatten_parameters
 
 from .design import LINEARIZATIONS
 from .supervisor import RESUME_FROM
@@ -39,17 +40,6 @@ def default_config_path() -> Path:
     return Path(__file__).resolve().parents[2] / "config" / "smc.yaml"
 
 
-def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, Mapping):
-            out.update(_flatten(v, key + "."))
-        else:
-            out[key] = v
-    return out
-
-
 def load_defaults(path: str | Path | None = None) -> dict[str, Any]:
     """Flat dict ``{"q1": 50.0, "trajectory_D": 0.5, ...}`` of the parameter file's values."""
     path = Path(path) if path is not None else default_config_path()
@@ -58,7 +48,7 @@ def load_defaults(path: str | Path | None = None) -> dict[str, Any]:
     # ROS parameter-file layout: {<node or /**>: {ros__parameters: {...}}}
     for value in doc.values():
         if isinstance(value, Mapping) and "ros__parameters" in value:
-            return _flatten(value["ros__parameters"])
+            return flatten_parameters(value["ros__parameters"])
     raise ConfigError("ros__parameters", f"{path} has no '<node>: ros__parameters:' section")
 
 

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+from flexarm_sim.core.params import flatten_parameters
 
 from .detectors import METHODS, CollisionMonitor, nis_threshold
 from .estimator import CollisionEstimator
@@ -35,17 +36,6 @@ class ParameterError(ValueError):
     def __init__(self, key: str, message: str) -> None:
         super().__init__(f"parameter '{key}': {message}")
         self.key = key
-
-
-def _flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        name = f"{prefix}{k}"
-        if isinstance(v, dict):
-            out.update(_flatten(v, name + "."))
-        else:
-            out[name] = v
-    return out
 
 
 def config_path() -> Path:
@@ -69,7 +59,7 @@ def load_defaults(path: Path | str | None = None) -> dict[str, Any]:
         params = doc["/**/ukf"]["ros__parameters"]
     except (KeyError, TypeError) as exc:
         raise ParameterError("ros__parameters", f"{p} has no '/**/ukf: ros__parameters' block") from exc
-    return _flatten(params)
+    return flatten_parameters(params)
 
 
 def _number(key: str, v: Any) -> float:

@@ -197,6 +197,22 @@ _Loader.add_implicit_resolver(
 )
 
 
+def flatten_parameters(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Flatten nested parameter mappings to dotted names (``{"a": {"b": 1}}`` -> ``{"a.b": 1}``).
+
+    The ROS 2 parameter-file convention for nested YAML keys; shared by the node
+    configurations of the estimator and the controller.
+    """
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(flatten_parameters(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
 def default_params_path() -> Path:
     """Return the default parameter file: the ament share copy if installed, else the source tree."""
     try:

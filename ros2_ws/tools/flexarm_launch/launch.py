@@ -176,7 +176,9 @@ class GraphMonitor:
         # The progress topic comes at 1 kHz: it is not run by the executor (a callback per
         # message cost the launcher about 0.4 ms of CPU per sample, taken from the loop on a
         # 2-core machine); ``spin`` takes the newest message of its depth-1 queue instead.
-        polled = _PolledGroup()
+        from flexarm_sim.ros_common import polled_callback_group
+
+        polled = polled_callback_group()
         if progress_topic == "/clock":
             from rosgraph_msgs.msg import Clock
 
@@ -253,23 +255,6 @@ class GraphMonitor:
         """Destroy the node and shut rclpy down."""
         self.node.destroy_node()
         self.rclpy.try_shutdown()
-
-
-def _PolledGroup() -> Any:  # noqa: N802 (a class factory)
-    """A callback group whose entities the executor never waits on nor runs (they are polled)."""
-    from rclpy.callback_groups import CallbackGroup
-
-    class PolledGroup(CallbackGroup):
-        def can_execute(self, entity: Any) -> bool:
-            return False
-
-        def beginning_execution(self, entity: Any) -> bool:
-            return False
-
-        def ending_execution(self, entity: Any) -> None:
-            return None
-
-    return PolledGroup()
 
 
 #: Content filter of the launcher's /clock subscription: the first sample of every 0.1 s of

@@ -179,21 +179,9 @@ def make_recorder_node(cfg: RecorderConfig, context: Any = None) -> Any:
     docstring); otherwise call ``node.request_stop()`` and, once rclpy is shut down,
     ``node.close()``. The node shuts its context down itself when the stop is complete.
     """
-    from rclpy.callback_groups import CallbackGroup
+    from flexarm_sim.ros_common import polled_callback_group
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    class PolledGroup(CallbackGroup):
-        """Callback group whose entities the executor never runs (the recorder polls them)."""
-
-        def can_execute(self, entity: Any) -> bool:
-            return False
-
-        def beginning_execution(self, entity: Any) -> bool:
-            return False
-
-        def ending_execution(self, entity: Any) -> None:
-            return None
 
     class RecorderNode(Node):
         """Raw subscriptions feeding a :class:`~flexarm_tools.bagwriter.BagWriter`."""
@@ -208,7 +196,7 @@ def make_recorder_node(cfg: RecorderConfig, context: Any = None) -> Any:
                 flush_interval=cfg.flush_interval,
                 custom_data={"flexarm.namespace": cfg.namespace, "flexarm.log_time_mode": cfg.log_time},
             )
-            self._polled = PolledGroup()
+            self._polled = polled_callback_group()
             self._subs: dict[str, Any] = {}
             self._stamped: dict[str, bool] = {}
             self._types: dict[str, str] = {}
