@@ -38,8 +38,9 @@ PAPER_EPSILON = 1e-7
 PAPER_D = 0.5
 #: Hold error is measured from this long after the detection to the end (s).
 HOLD_SETTLE_S = 0.5
-#: False-alarm probability of the NIS threshold when the bag does not say it.
-NIS_ALPHA = 1e-3
+#: False-alarm probability of the NIS threshold when the bag does not say it: the ukf node's
+#: default (one false alarm per hour at 1 kHz, flexarm_estimator/config/ukf.yaml) -> 36.09.
+NIS_ALPHA = 1.0 / 3.6e6
 #: Stamps below this (1 day) are simulation time and are shown as they are.
 SIM_TIME_LIMIT_NS = 86_400 * 1_000_000_000
 
@@ -234,7 +235,7 @@ def thresholds(
 
     r: ``epsilon`` if given, else ``StateEstimate.threshold`` while ``detector == 'paper'``,
     else a 'paper' CollisionEvent's threshold, else the paper's 1e-7. NIS likewise with
-    ``'nis'``, else the chi-square(4) quantile at 1 - 1e-3.
+    ``'nis'``, else the chi-square(4) quantile at 1 - 1/3.6e6 (the ukf default).
     """
 
     def pick(method: str) -> tuple[float | None, str]:

@@ -78,7 +78,7 @@ def test_plot_bag_writes_figures_and_summary(sim_bag: Path, run, tmp_path: Path)
     assert s["residual_r_max"] == pytest.approx(1e-5)
     assert s["thresholds"]["epsilon"] == pytest.approx(1e-7)
     assert s["thresholds"]["epsilon_source"] == "state_estimate.threshold"
-    assert s["thresholds"]["nis"] == pytest.approx(18.4668, abs=1e-3)  # chi2(4) 0.999 quantile
+    assert s["thresholds"]["nis"] == pytest.approx(36.09, abs=1e-2)  # chi2(4) quantile at 1 - 1/3.6e6
     assert s["counts"]["strain"] == 2000 and s["counts"]["collision"] == 1 and s["counts"]["clock"] == 2000
     assert plot.summarize(sim_bag) == s  # the launcher passes the bag path
 
