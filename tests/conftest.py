@@ -11,7 +11,6 @@ behind when they did not exit cleanly.
 
 from __future__ import annotations
 
-import fcntl
 import itertools
 import os
 import signal
@@ -23,13 +22,13 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from flexarm_tools.shm import held_segments, remove_orphan_segments
 
 # DDS never leaves the machine, also for the rclpy contexts of the test process itself.
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
 #: ROS domains reserved for these tests (other suites use other ranges).
 DOMAIN_IDS = tuple(range(50, 60))
-SHM_DIR = Path("/dev/shm")
 _counter = itertools.count()
 
 
@@ -69,57 +68,6 @@ def ros_env(ros_domain_id: int) -> dict[str, str]:
     return env
 
 
-def _shm_segments(pid: int) -> set[str]:
-    """Names of the ``fastdds_*`` shared-memory segments process ``pid`` holds open (via its lock files)."""
-    names: set[str] = set()
-    try:
-        fds = os.listdir(f"/proc/{pid}/fd")
-    except OSError:
-        return names
-    for fd in fds:
-        try:
-            target = os.readlink(f"/proc/{pid}/fd/{fd}")
-        except OSError:
-            continue
-        base = os.path.basename(target)
-        if target.startswith(str(SHM_DIR) + "/fastdds_") and base.endswith("_el"):
-            names.add(base[: -len("_el")])
-    return names
-
-
-def _lock_is_free(lock: Path) -> bool:
-    """True if nobody holds the Fast DDS lock file ``lock`` (its owner is gone)."""
-    try:
-        fd = os.open(lock, os.O_RDONLY)
-    except OSError:
-        return True
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        return False
-    else:
-        fcntl.flock(fd, fcntl.LOCK_UN)
-        return True
-    finally:
-        os.close(fd)
-
-
-def remove_orphan_segments(names: set[str]) -> list[str]:
-    """Remove the segments ``names`` (and their lock files) whose owner has died; return what was removed."""
-    removed = []
-    for name in sorted(names):
-        lock = SHM_DIR / f"{name}_el"
-        if not _lock_is_free(lock):
-            continue  # still in use (a port segment shared with a live participant)
-        for p in (SHM_DIR / name, lock, SHM_DIR / f"sem.{name}_mutex"):
-            try:
-                p.unlink()
-                removed.append(p.name)
-            except FileNotFoundError:
-                pass
-    return removed
-
-
 @dataclass
 class Child:
     """A process started by the ``spawn`` fixture; output goes to files (no pipe can fill up)."""
@@ -136,7 +84,7 @@ class Child:
 
     def note_segments(self) -> None:
         """Remember the shared-memory segments the child holds now (for cleanup after it is gone)."""
-        self.segments |= _shm_segments(self.pid)
+        self.segments |= held_segments(self.pid)
 
     def output(self) -> str:
         """Everything the child wrote to stdout and stderr so far."""

@@ -11,6 +11,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from flexarm_tools.shm import held_segments, remove_orphan_segments
+
 
 @dataclass
 class Child:
@@ -75,6 +77,8 @@ class ProcessGroup:
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
             if child.proc.poll() is not None:
                 break
+            if sig == signal.SIGKILL:
+                segments = held_segments(child.proc.pid)  # a killed participant leaves them in /dev/shm
             try:
                 os.kill(child.proc.pid, sig)
             except ProcessLookupError:
@@ -83,6 +87,8 @@ class ProcessGroup:
                 child.proc.wait(timeout=timeout_s if sig != signal.SIGKILL else 10.0)
             except subprocess.TimeoutExpired:
                 continue
+            if sig == signal.SIGKILL:
+                remove_orphan_segments(segments)
         return child.proc.poll()
 
     def stop_all(self, order: list[str] | None = None, timeout_s: float = 5.0) -> dict[str, int | None]:

@@ -11,7 +11,6 @@ whose lock nobody holds any more).
 
 from __future__ import annotations
 
-import fcntl
 import itertools
 import os
 import signal
@@ -22,6 +21,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
+from flexarm_tools.shm import held_segments, remove_orphan_segments
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
@@ -34,43 +34,6 @@ def _domain() -> int:
     worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0").lstrip("gw")
     base = int(worker) if worker.isdigit() else 0
     return DOMAINS[(base * 3 + next(_next)) % len(DOMAINS)]
-
-
-def _held_segments(pid: int) -> set[str]:
-    out: set[str] = set()
-    try:
-        fds = os.listdir(f"/proc/{pid}/fd")
-    except OSError:
-        return out
-    for fd in fds:
-        try:
-            target = os.readlink(f"/proc/{pid}/fd/{fd}")
-        except OSError:
-            continue
-        name = os.path.basename(target)
-        if target.startswith("/dev/shm/fastdds_") and name.endswith("_el"):
-            out.add(name[:-3])
-    return out
-
-
-def _remove_orphans(names: set[str]) -> None:
-    for name in names:
-        lock = Path("/dev/shm") / f"{name}_el"
-        try:
-            fd = os.open(lock, os.O_RDONLY)
-        except OSError:
-            continue
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            continue  # still used by a live participant
-        finally:
-            os.close(fd)
-        for p in (Path("/dev/shm") / name, lock, Path("/dev/shm") / f"sem.{name}_mutex"):
-            try:
-                p.unlink()
-            except OSError:
-                pass
 
 
 class Proc:
@@ -102,7 +65,7 @@ class Proc:
     def note(self) -> None:
         """Remember the shared-memory segments the child holds (cleanup after a kill)."""
         if self.popen.poll() is None:
-            self.segments |= _held_segments(self.pid)
+            self.segments |= held_segments(self.pid)
 
     def signal(self, sig: int) -> None:
         """Send ``sig`` to the child by pid."""
@@ -157,7 +120,7 @@ def procs(ros_env: dict[str, str], tmp_path: Path) -> Iterator[Callable[..., Pro
         for p in children:
             p.stop()
         for p in children:
-            _remove_orphans(p.segments)
+            remove_orphan_segments(p.segments)
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
