@@ -211,6 +211,8 @@ def _replay(
         reliability=ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.TRANSIENT_LOCAL,
     )
+    # volatile: compatible with any echo publisher; the start waits until the echo's publisher is
+    # matched too (below), so the first echo (e.g. torque_command(0)) is not lost to discovery
     echo_qos = QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
         depth=1000,
@@ -231,12 +233,20 @@ def _replay(
         if a.lockstep:
             target = remap(join_topic(bag_ns, a.lockstep), bag_ns, a.namespace)
             typ = CONTRACT_TYPES.get(a.lockstep.rsplit("/", 1)[-1], "flexarm_msgs/msg/StateEstimate")
-            node.create_subscription(_message_class(typ), target, echo.callback, echo_qos, raw=True)
+            echo_sub = node.create_subscription(
+                _message_class(typ), target, echo.callback, echo_qos, raw=True
+            )
         spinner.start()
         waited = [p for p in pubs.values()] + ([clock_pub] if clock_pub is not None else [])
         if a.wait_for_subscribers > 0:
             deadline = time.monotonic() + a.wait_timeout
-            while rclpy.ok() and any(p.get_subscription_count() < a.wait_for_subscribers for p in waited):
+
+            def unmatched() -> bool:
+                if any(p.get_subscription_count() < a.wait_for_subscribers for p in waited):
+                    return True
+                return bool(a.lockstep) and echo_sub.get_publisher_count() < 1  # the echo's source too
+
+            while rclpy.ok() and unmatched():
                 if time.monotonic() > deadline:
                     missing = [
                         p.topic_name for p in waited if p.get_subscription_count() < a.wait_for_subscribers

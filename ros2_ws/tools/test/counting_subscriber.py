@@ -19,7 +19,7 @@ from importlib import import_module
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import QoSProfile
+from rclpy.qos import DurabilityPolicy, QoSProfile
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -61,7 +61,9 @@ def main(argv: list[str] | None = None) -> int:
         name, _, typ = entry.partition(":")
         pkg, _, cls_name = typ.split("/")
         cls = getattr(import_module(f"{pkg}.msg"), cls_name)
-        node.create_subscription(cls, name, make_cb(name), QoSProfile(depth=1000), raw=True)
+        # transient local, as the contract: samples written while this reader was being matched arrive too
+        qos = QoSProfile(depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        node.create_subscription(cls, name, make_cb(name), qos, raw=True)
     if a.ready:
         with open(a.ready, "w", encoding="utf-8") as f:
             f.write("ready")
