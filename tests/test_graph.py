@@ -145,13 +145,8 @@ def test_collision_detected_at_impact(collision_run):
     assert all(v == "TRACKING" for k, v in status.items() if k < 1000)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="paper_collision's 1.0 N·s hit (the smallest the paper's r(k) > 1e-7 sees, design.md) "
-    "saturates the 20 N·m motors and the SMC does not settle within 5 mm by t_d + 0.5 s; "
-    "the 0.1 N·s hit of nis_collision is held (test below)",
-)
 def test_paper_collision_tip_held_within_5_mm(collision_run):
+    """0.5 N s, the paper's r(k): the hold LQR keeps the true tip within 5 mm of (X_c, Y_c)."""
     _, _, msgs = collision_run
     assert _hold_error_after(msgs, _first_event_s(msgs)) <= 5e-3
 

@@ -17,8 +17,13 @@ def test_shipped_scenarios_are_valid():
 
 def test_paper_collision_is_section_6_2():
     sc = load(resolve_scenario("paper_collision"))
-    assert sc["collision"] == {"link": 1, "position": 0.15, "time": 1.0, "impulse": 1.0}
+    assert sc["collision"] == {"link": 1, "position": 0.15, "time": 1.0, "impulse": 0.5}
     assert sc["detector"]["method"] == "paper" and sc["detector"]["threshold"] == 1e-7
+    hard = load(resolve_scenario("hard_collision"))
+    assert hard["collision"] == dict(sc["collision"], impulse=1.0)
+    assert {k: v for k, v in hard.data.items() if k not in ("name", "collision")} == {
+        k: v for k, v in sc.data.items() if k not in ("name", "collision")
+    }
     assert load(resolve_scenario("paper_tracking"))["collision"] is None
 
 

@@ -71,13 +71,29 @@
     # torque_limit. Without it a 1 N s hit on link 1 (paper_collision) saturates the clipped suspend
     # law and the tip is thrown 0.2-0.9 m; with it (true state / UKF + NIS, offline) the tip stays
     # within ~27 mm (+1 N s) / ~14 mm (-1 N s) of (X_c, Y_c) from t_d + 0.5 s and is ~4 mm off at
-    # 3 s: NOT the 5 mm goal. The error left is beam-1 vibration (first mode, ~85 mm of tip
+    # 3 s (suspend_law smc only; the default hold LQR: ~8 mm). The error left is beam-1 vibration (first mode, ~85 mm of tip
     # deflection free), damped by a torque that stays saturated; a higher torque_limit does not
     # help (50 N m: ~100 mm, 100 N m: ~130 mm; the faster joint motion excites the beams more).
     # A 0.1 N s hit never reaches sigma_on (unchanged, 2.9 mm).
     # sigma_on = 0 switches the recovery off.
     suspend_recovery_q: [1.0e+4, 1000.0, 0.5, 0.01, 1.0e+4, 1000.0, 0.5, 0.01, 1.0e+5, 5.0e+6, 1.0e+5, 5.0e+6]
     suspend_recovery_sigma: [500.0, 100.0]
+    # Law that holds (X_c, Y_c) while SUSPENDED (beyond the paper): "lqr" = tool-point LQR of
+    # flexarm_controller/core/hold.py (python-control dlqr on the model's RK4 step, linearised at
+    # `linearization`), "smc" = the paper's law (53) on the suspend hyperplane (suspend_q1, suspend_q5)
+    # with the recovery hyperplane above. Measured offline, UKF in the loop, max tip distance from
+    # (X_c, Y_c) from t_d + 0.5 s, link 1 at 0.15 m: 0.1 N s 0.65 mm (smc 1.8), 0.5 N s 3.6-4.3 mm
+    # (smc 90-120), 1.0 N s 8.0-8.4 mm (smc 14-27). What is left at 1 N s is the second beam mode
+    # (42.4 Hz, ~6 mm tip amplitude after the hit): 2 x 20 N m can take at most 3.1 mm/s off it
+    # (hold.second_mode_decay_bound), so no law holds a 1 N s hit within 5 mm by t_d + 0.5 s.
+    suspend_law: "lqr"
+    # Cost of the hold LQR: sum q_p |tip error|^2 + q_v |tip velocity|^2 + q_h |du_ij, j >= 2|^2
+    # + q_s |v_e|^2 + r |f|^2 (SI units: 1/m^2, s^2/m^2, s^2/m^2, 1, 1/(N m)^2).
+    hold_tip_position_weight: 1.0e+6
+    hold_tip_velocity_weight: 1000.0
+    hold_higher_mode_rate_weight: 100.0
+    hold_state_weight: 1.0e-3
+    hold_torque_weight: 10.0
     min_replan_time: 0.5   # s, shortest duration of a re-planned segment after resume
     watchdog_timeout: 0.02 # s of wall time without a valid estimate before the safe state (zero torque)
     collision_sync_timeout: 0.005  # s of wall time an estimate whose detector just fired waits for its collision event

@@ -154,8 +154,8 @@ def test_tracking_with_the_ukf(model):
 def collision_runs(model):
     """Section 6.2 runs (impulse on link 1, x = 0.15 m, t_c = 1 s, 0.1 N s), computed once.
 
-    0.1 N s is the impulse of issue #5 and of the nis_collision scenario; design.md's default
-    is now 1.0 N s (for the paper's r(k) detector): see ``hard_hit_runs`` (held within ~27 mm).
+    0.1 N s is the impulse of issue #5 and of the nis_collision scenario; paper_collision
+    (0.5 N s) and hard_collision (1.0 N s) are in ``hard_hit_runs``.
 
     The impulse acts at the end of step 999 -> 1000; y(1001) is the first sample that shows
     it (design.md), so a detector can fire at k = 1001 at the earliest. "true1"/"true5": the
@@ -261,33 +261,39 @@ def test_resume_after_suspend_reaches_the_goal(model):
 
 @pytest.fixture(scope="module")
 def hard_hit_runs(model):
-    """The paper_collision hit: 1.0 N s (either sign) on link 1, x = 0.15 m, t_c = 1 s, UKF + NIS detector.
+    """Hits on link 1 at x = 0.15 m, t_c = 1 s, UKF in the loop, detector as in the scenarios.
 
-    Returns ``get(impulse, recovery=True)`` -> (run, max tip distance from the hold point from
-    t_d + 0.5 s on, in m); ``recovery=False`` switches the recovery hyperplane off.
+    ``get(impulse, law="lqr", recovery=True)`` -> (run, max tip distance from the hold point
+    from t_d + 0.5 s on, in m). |impulse| >= 0.5 N s uses the paper's r(k) > 1e-7 (as
+    paper_collision, 0.5 N s, and hard_collision, 1.0 N s), smaller ones the NIS test.
+    ``law``: suspend_law ("lqr": tool-point hold LQR, "smc": law (53) on the suspend
+    hyperplane); ``recovery=False`` switches the SMC's recovery hyperplane off.
     """
     cache = {}
     ukf_mod = pytest.importorskip("flexarm_estimator.core.ukf")
     det_mod = pytest.importorskip("flexarm_estimator.core.detectors")
 
-    def get(impulse, recovery=True):
-        key = (impulse, recovery)
+    def get(impulse, law="lqr", recovery=True, seed=0):
+        key = (impulse, law, recovery, seed)
         if key not in cache:
-            ov = {} if recovery else {"suspend_recovery_sigma": [0.0, 0.0]}
+            ov = {"suspend_law": law}
+            if not recovery:
+                ov["suspend_recovery_sigma"] = [0.0, 0.0]
             ctrl = TipController(model, load_config(overrides=ov))
             ukf = ukf_mod.FlexArmUKF(model, v0=model.state(theta=THETA0))
-            monitor = det_mod.CollisionMonitor(method="nis", dt=model.dt)
+            method = "paper" if abs(impulse) >= 0.5 else "nis"
+            monitor = det_mod.CollisionMonitor(method=method, dt=model.dt)
             imp = sim.Impulse(link=1, position=0.15, time=1.0, impulse=impulse)
-            run = closed_loop(model, ctrl, events=[imp], ukf=ukf, monitor=monitor)
+            run = closed_loop(model, ctrl, events=[imp], ukf=ukf, monitor=monitor, seed=seed)
             assert run["detections"], f"{impulse} N s: no detection"
             k_det = run["detections"][0]
             dist = np.linalg.norm(run["tip"] - run["est_tip"][k_det], axis=1)
             run["k_det"], run["dist"], run["recovery_samples"] = k_det, dist, ctrl.recovery_samples
             hold_max = float(dist[k_det + round(0.5 / model.dt) :].max())
             print(
-                f"\n{impulse:+.1f} N s, recovery {recovery}: detection at k = {k_det}, max distance "
-                f"from the hold point after t_d + 0.5 s {1e3 * hold_max:.1f} mm, final "
-                f"{1e3 * dist[-1]:.2f} mm, recovery samples {ctrl.recovery_samples}"
+                f"\n{impulse:+.1f} N s, {law}, recovery {recovery}, seed {seed}: detection ({method}) at "
+                f"k = {k_det}, max distance from the hold point after t_d + 0.5 s {1e3 * hold_max:.2f} mm, "
+                f"final {1e3 * dist[-1]:.2f} mm, recovery samples {ctrl.recovery_samples}"
             )
             cache[key] = (run, hold_max)
         return cache[key]
@@ -295,23 +301,63 @@ def hard_hit_runs(model):
     return get
 
 
-@pytest.mark.parametrize("impulse", [1.0, -1.0])
-def test_hard_hit_is_held_with_the_recovery_hyperplane(hard_hit_runs, impulse):
-    """1.0 N s: detected at k = 1001, suspended and held near (X_c, Y_c) (recovery hyperplane on)."""
-    run, hold_max = hard_hit_runs(impulse)
+@pytest.mark.parametrize("impulse,seed", [(0.5, 0), (-0.5, 0), (0.5, 3), (-0.5, 3)])
+def test_paper_collision_hit_is_held_within_5_mm(hard_hit_runs, impulse, seed):
+    """paper_collision (0.5 N s, r(k) > 1e-7): detected at k = 1001, held within 5 mm (hold LQR)."""
+    run, hold_max = hard_hit_runs(impulse, seed=seed)
     assert run["k_det"] == 1001
+    assert hold_max <= 5e-3
+    assert run["dist"][-1] <= 2e-3
+
+
+@pytest.mark.parametrize("impulse", [1.0, -1.0])
+def test_hard_hit_is_held_by_the_hold_lqr(hard_hit_runs, impulse):
+    """hard_collision (1.0 N s): the hold LQR keeps the tip within ~8 mm (the SMC: 14-27 mm)."""
+    run, hold_max = hard_hit_runs(impulse)
+    _smc_run, smc_max = hard_hit_runs(impulse, law="smc")
+    assert run["k_det"] == 1001
+    assert hold_max <= 0.012
+    assert hold_max < 0.75 * smc_max
+    assert run["dist"][-1] <= 3e-3
+
+
+@pytest.mark.parametrize("impulse", [0.5, 1.0])
+def test_hold_lqr_beats_the_smc_suspend(hard_hit_runs, impulse):
+    """The same hit, the paper's law (53) on the suspend hyperplane + recovery (suspend_law smc)."""
+    _run, lqr_max = hard_hit_runs(impulse)
+    run, smc_max = hard_hit_runs(impulse, law="smc")
     assert run["recovery_samples"] > 0
-    assert hold_max <= 0.035  # ~27 mm (+1 N s) / ~14 mm (-1 N s): bounded, not the 5 mm goal
-    assert run["dist"][-1] <= 0.008  # converging (~4 mm at 3 s)
+    assert smc_max <= (0.035 if impulse == 1.0 else 0.2)  # bounded (27 mm / ~100 mm), far from 5 mm
+    assert lqr_max < 0.5 * smc_max
 
 
 def test_hard_hit_throws_the_tip_without_the_recovery_hyperplane(hard_hit_runs):
-    """Without it the clipped suspend law saturates and the tip is thrown (the failure it fixes)."""
-    _run, hold_max = hard_hit_runs(1.0, recovery=False)
+    """SMC suspend without the recovery: the clipped suspend law saturates and the tip is thrown."""
+    _run, hold_max = hard_hit_runs(1.0, law="smc", recovery=False)
     assert hold_max > 0.1
 
 
-@pytest.mark.xfail(strict=True, reason="1 N s: held within ~27 mm, not 5 mm (beam vibration; saturated)")
-def test_hard_hit_is_held_within_5_mm_from_half_a_second_after_detection(hard_hit_runs):
-    _run, hold_max = hard_hit_runs(1.0)
-    assert hold_max <= 5e-3
+def test_second_beam_mode_bounds_the_hold_of_a_1_Ns_hit(model):
+    """Why hard_collision is not held within 5 mm: the 42 Hz mode's amplitude and its fastest decay.
+
+    After a 1 N s hit at x = 0.15 m on link 1 (arm at rest at the reference of t = 1 s), the
+    second coupled mode carries ~6 mm of tool-point amplitude; with both motors at 20 N m no
+    torque takes more than ~3 mm/s off it, so > 4 mm of it remain at t_d + 0.5 s whatever the
+    law. At 0.5 N s half the amplitude, and the bound leaves room for 5 mm.
+    """
+    from flexarm_controller.core.hold import second_mode_decay_bound
+
+    ctrl = TipController(model, load_config())
+    _ref, jr, _veq = ctrl.reference(1.0)
+    v0 = model.state(theta=tuple(jr.theta))
+    out = {}
+    for s0 in (0.5, 1.0):
+        v = model.apply_impulse(v0, 1, 0.15, s0)
+        amp, rate = second_mode_decay_bound(model, v0, v, (20.0, 20.0), 42.4)
+        out[s0] = (amp, rate)
+        print(f"\n{s0} N s: 42.4 Hz mode tip amplitude {1e3 * amp:.2f} mm, decay ≤ {1e3 * rate:.2f} mm/s")
+    amp1, rate1 = out[1.0]
+    assert 4e-3 < amp1 < 8e-3 and rate1 < 4e-3
+    assert amp1 - 0.5 * rate1 > 4e-3  # left at t_d + 0.5 s at best
+    assert out[0.5][0] == pytest.approx(0.5 * amp1, rel=1e-6)  # linear in the impulse
+    assert out[0.5][0] - 0.5 * out[0.5][1] < 2.5e-3

@@ -17,6 +17,8 @@ from .design import LINEARIZATIONS
 from .supervisor import RESUME_FROM
 
 TRAJECTORY_KINDS = ("line", "point", "waypoints")
+#: laws that can hold the suspend point: the tool-point LQR (core/hold.py) or the paper's law (53)
+SUSPEND_LAWS = ("lqr", "smc")
 
 
 class ConfigError(ValueError):
@@ -81,6 +83,12 @@ class ControllerConfig:
     suspend_q5: float
     suspend_recovery_q: tuple[float, ...]
     suspend_recovery_sigma: tuple[float, float]
+    suspend_law: str
+    hold_tip_position_weight: float
+    hold_tip_velocity_weight: float
+    hold_higher_mode_rate_weight: float
+    hold_state_weight: float
+    hold_torque_weight: float
     watchdog_timeout: float
     collision_sync_timeout: float
 
@@ -201,6 +209,17 @@ def validate(values: Mapping[str, Any]) -> ControllerConfig:
         raise ConfigError(
             "suspend_recovery_sigma", f"needs [on, off] with 0 <= off <= on (on = 0: off), got {rs}"
         )
+    suspend_law = _choice(values, "suspend_law", SUSPEND_LAWS)
+    hold_w = {
+        key: _num(values, key, positive=key in ("hold_state_weight", "hold_torque_weight"), nonneg=True)
+        for key in (
+            "hold_tip_position_weight",
+            "hold_tip_velocity_weight",
+            "hold_higher_mode_rate_weight",
+            "hold_state_weight",
+            "hold_torque_weight",
+        )
+    }
     watchdog = _num(values, "watchdog_timeout", positive=True)
     sync = _num(values, "collision_sync_timeout", nonneg=True)
     return ControllerConfig(
@@ -229,6 +248,8 @@ def validate(values: Mapping[str, Any]) -> ControllerConfig:
         suspend_q5=sq5,
         suspend_recovery_q=tuple(rq),
         suspend_recovery_sigma=(rs[0], rs[1]),
+        suspend_law=suspend_law,
+        **hold_w,
         watchdog_timeout=watchdog,
         collision_sync_timeout=sync,
     )

@@ -16,6 +16,7 @@ import numpy as np
 
 from .config import ConfigError, ControllerConfig
 from .design import SMCDesign, design_for_model, sampled_loop_radius
+from .hold import TipHoldLQR
 from .kinematics import JointReference, TwoLinkKinematics
 from .smc import SlidingModeLaw
 from .supervisor import Mode, SuspendSupervisor
@@ -124,6 +125,35 @@ class TipController:
             self.recovery_law = SlidingModeLaw(
                 self.recovery_design, cfg.F, cfg.delta, cfg.torque_limit, saturation="scale"
             )
+        # Beyond the paper (default suspend_law "lqr"): the suspended arm is held by a tool-point LQR
+        # (core/hold.py) instead of law (53): 0.5 N s hit held within ~4 mm from t_d + 0.5 s (SMC
+        # suspend + recovery: 90-120 mm), 1 N s within ~8 mm (SMC: 14-27 mm), 0.1 N s within
+        # ~0.7 mm (SMC: 1.8 mm). Linearised where the SMC design is (cfg.linearization), so it is
+        # computed once here and a suspension costs nothing at run time.
+        # linearization "zero" (arm stretched) is a singular point of the tip map (57)-(58): there
+        # the hold law is linearised at the trajectory's start instead.
+        self.hold_law: TipHoldLQR | None = None
+        if cfg.suspend_law == "lqr":
+            v_hold = self.design.v0
+            if cfg.linearization == "zero":
+                v_hold = model.state(theta=tuple(float(a) for a in self.kin.inverse(start)))
+            try:
+                self.hold_law = TipHoldLQR(
+                    model,
+                    v_hold,
+                    tip_position_weight=cfg.hold_tip_position_weight,
+                    tip_velocity_weight=cfg.hold_tip_velocity_weight,
+                    higher_mode_rate_weight=cfg.hold_higher_mode_rate_weight,
+                    state_weight=cfg.hold_state_weight,
+                    torque_weight=cfg.hold_torque_weight,
+                    torque_limit=cfg.torque_limit,
+                    S=self.design.S,
+                )
+            except ValueError as exc:
+                key = str(exc).split(":")[0]
+                raise ConfigError(
+                    key if key.startswith(("hold_", "torque_")) else "linearization", str(exc)
+                ) from exc
         self.recovering = False  # the recovery law is active (SUSPENDED only)
         self.recovery_samples = 0
         #: spectral radius of the linearised sampled loop (>= 1: the gains are too high for dt)
@@ -178,7 +208,9 @@ class TipController:
             self.last_message = self._suspend_on_collision(t, tip)
         ref, _jr, v_eq = self.reference(t)
         v_e = v_hat - v_eq  # eq. (41)
-        if self.mode is Mode.SUSPENDED:
+        if self.mode is Mode.SUSPENDED and self.hold_law is not None:
+            out = self.hold_law(v_e)
+        elif self.mode is Mode.SUSPENDED:
             out = self.suspend_law(v_e)
             if self.recovery_law is not None:
                 if out.sigma_norm > self.recovery_on:

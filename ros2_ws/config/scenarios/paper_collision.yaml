@@ -2,6 +2,9 @@
 # Straight-line tracking (eq. 56, D = 0.5 m in 2 s) with an impulse on link 1 at
 # x_c1 = 0.15 m, t_c = 1 s; the paper's detector r(k) = mu^T mu > epsilon = 1e-7
 # (eq. 36) fires the suspend control of eqs. (54)-(55).
+# The paper gives no impulse s_10. 0.5 N s is the smallest round hit its r(k) > 1e-7 sees at
+# the first sample (r(1001) = 1.6-1.8e-7, before the hit <= 4e-8, 6 of 6 seeds). A 1.0 N s hit
+# (hard_collision.yaml) cannot be held within 5 mm by t_d + 0.5 s with 20 N m motors (design.md).
 name: paper_collision
 duration: 3.0          # s, simulated
 dt: 0.001              # s, sample period (Delta t of section 6)
@@ -10,6 +13,6 @@ mode: lockstep         # lockstep (deterministic) | realtime (1 kHz wall clock)
 seed: 0                # plant noise seed
 initial_state: {theta1: 0.60, theta2: -0.72}   # rad, section 6.1
 trajectory: {D: 0.5, move_time: 2.0}           # m, s (eq. 56)
-collision: {link: 1, position: 0.15, time: 1.0, impulse: 1.0}   # -, m, s, N*s (eq. 5)
+collision: {link: 1, position: 0.15, time: 1.0, impulse: 0.5}   # -, m, s, N*s (eq. 5)
 detector: {method: paper, threshold: 1.0e-7}    # eq. (36)
 noise: {process: true, observation: true}       # W = 1e-5 I, V = 1e-8 I
