@@ -8,7 +8,10 @@ Prints, for the 3 s paper_collision scenario recorded to a bag:
   by the launcher);
 - realtime mode: the share of samples whose torque command arrived before the
   next sample (1 - missing / intervals, from the plant's counters in the last
-  ground_truth message).
+  ground_truth message);
+- the floor of any lockstep loop across three processes on this machine: a ring of
+  empty callbacks (``ring_floor.py``), and the same with 50 us of work per node
+  (about what plant, ukf and smc compute per sample).
 """
 
 from __future__ import annotations
@@ -57,6 +60,16 @@ def last_counters(bag: Path) -> tuple[int, int, int]:
 
 def main() -> int:
     """Print the figures."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from ring_floor import measure
+
+    floor = measure()
+    floor_busy = measure(busy_us=50.0)
+    print(
+        f"{'floor: 3-process ring':32s} {floor:.0f} us per loop with empty callbacks (real-time factor "
+        f"<= {1000.0 / floor:.2f} at 1 ms), {floor_busy:.0f} us with 50 us of work per node "
+        f"(<= {1000.0 / floor_busy:.2f})"
+    )
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         for label, extra in (("lockstep, separate processes", []), ("lockstep, --compose", ["--compose"])):
