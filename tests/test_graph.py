@@ -9,6 +9,7 @@ stops its nodes by pid, and the fixtures kill anything left (also on failure).
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -115,6 +116,9 @@ def test_collision_bag_is_complete_and_readable(collision_run):
     ks = [round(stamp_s(m) * 1000) for _, m in msgs["/flexarm/state_estimate"]]
     assert ks == list(range(samples))
     assert "bag:" in res.stdout and "collision detected" in res.stdout
+    assert re.search(r"tracking RMS \(up to t = 1\.000 s\): [0-9.]+ mm", res.stdout), res.stdout
+    m = re.search(r"hold error max \(from t = 1\.501 s\): ([0-9.]+) mm", res.stdout)
+    assert m and float(m.group(1)) <= 5.0, res.stdout
 
 
 def _first_event_s(msgs) -> float:

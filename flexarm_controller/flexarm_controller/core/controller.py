@@ -126,9 +126,9 @@ class TipController:
                 self.recovery_design, cfg.F, cfg.delta, cfg.torque_limit, saturation="scale"
             )
         # Beyond the paper (default suspend_law "lqr"): the suspended arm is held by a tool-point LQR
-        # (core/hold.py) instead of law (53): 0.5 N s hit held within ~4 mm from t_d + 0.5 s (SMC
-        # suspend + recovery: 90-120 mm), 1 N s within ~8 mm (SMC: 14-27 mm), 0.1 N s within
-        # ~0.7 mm (SMC: 1.8 mm). Linearised where the SMC design is (cfg.linearization), so it is
+        # (core/hold.py) instead of law (53): 0.5 N s hit held within 3.6-4.3 mm from t_d + 0.5 s
+        # (SMC suspend + recovery: 90-120 mm), 1 N s within 8.0-8.4 mm (SMC: 14-27 mm), 0.1 N s
+        # within 0.65 mm (SMC: 1.8 mm). Linearised where the SMC design is (cfg.linearization), so it is
         # computed once here and a suspension costs nothing at run time.
         # linearization "zero" (arm stretched) is a singular point of the tip map (57)-(58): there
         # the hold law is linearised at the trajectory's start instead.

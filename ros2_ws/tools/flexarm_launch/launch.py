@@ -514,16 +514,21 @@ def _summary(
         lines.append("no collision detected")
     else:
         lines.append("no collision event (none scheduled)")
-    for key, label, scale, unit in (
-        ("tracking_rms", "tracking RMS", 1e3, "mm"),
-        ("tracking_max", "tracking max", 1e3, "mm"),
-        ("hold_error_max", "hold error max (from 0.5 s after detection)", 1e3, "mm"),
+    tracking = summary.get("tracking") or {}
+    hold = summary.get("hold") or {}
+    end = tracking.get("end_time_s")
+    for v, label in (
+        (tracking.get("rms_m"), "tracking RMS" + (f" (up to t = {end:.3f} s)" if end is not None else "")),
+        (tracking.get("max_m"), "tracking max"),
+        (hold.get("max_error_m"), f"hold error max (from t = {hold.get('from_time_s', math.nan):.3f} s)"),
+        (hold.get("final_error_m"), "hold error at the end"),
     ):
-        v = summary.get(key)
         if isinstance(v, (int, float)) and math.isfinite(v):
-            lines.append(f"{label}: {v * scale:.3f} {unit}")
+            lines.append(f"{label}: {1e3 * v:.2f} mm")
     if record_dir is not None:
         lines.append(f"bag: {record_dir}")
+    else:
+        lines.append("(tracking RMS and hold error are computed from the bag: add --record DIR)")
     print("\n".join(x for x in lines if x))
 
 
