@@ -11,7 +11,8 @@ Prints, for the 3 s paper_collision scenario recorded to a bag:
   ground_truth message);
 - the floor of any lockstep loop across three processes on this machine: a ring of
   empty callbacks (``ring_floor.py``), and the same with 50 us of work per node
-  (about what plant, ukf and smc compute per sample).
+  (about what plant, ukf and smc compute per sample); and the wake-up lateness of a bare
+  Python thread on 1 ms deadlines.
 """
 
 from __future__ import annotations
@@ -61,7 +62,7 @@ def last_counters(bag: Path) -> tuple[int, int, int]:
 def main() -> int:
     """Print the figures."""
     sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from ring_floor import measure
+    from ring_floor import measure, timer_floor
 
     floor = measure()
     floor_busy = measure(busy_us=50.0)
@@ -69,6 +70,11 @@ def main() -> int:
         f"{'floor: 3-process ring':32s} {floor:.0f} us per loop with empty callbacks (real-time factor "
         f"<= {1000.0 / floor:.2f} at 1 ms), {floor_busy:.0f} us with 50 us of work per node "
         f"(<= {1000.0 / floor_busy:.2f})"
+    )
+    med, p99, share = timer_floor()
+    print(
+        f"{'floor: bare 1 kHz thread':32s} wake-up lateness median {med:.0f} us, p99 {p99:.0f} us, "
+        f"{100 * share:.1f} % more than 0.5 ms late (a realtime loop cannot be more punctual)"
     )
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)

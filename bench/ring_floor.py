@@ -100,6 +100,34 @@ def measure(rounds: int = 3000, busy_us: float = 0.0, domain: str = "46") -> flo
                 p.wait()
 
 
+def timer_floor(periods: int = 3000, period_s: float = 1e-3) -> tuple[float, float, float]:
+    """Wake-up lateness of a bare Python thread on absolute 1 ms deadlines (no ROS, nothing else).
+
+    Returns (median lateness in us, p99 in us, share of wake-ups more than half a period
+    late). A realtime plant loop cannot be more punctual than this.
+    """
+    import threading
+
+    import numpy as np
+
+    late = np.zeros(periods)
+
+    def loop() -> None:
+        t0 = time.monotonic_ns()
+        step = int(period_s * 1e9)
+        for k in range(periods):
+            deadline = t0 + (k + 1) * step
+            now = time.monotonic_ns()
+            if deadline > now:
+                time.sleep((deadline - now) * 1e-9)
+            late[k] = (time.monotonic_ns() - deadline) * 1e-3
+
+    th = threading.Thread(target=loop)
+    th.start()
+    th.join()
+    return float(np.median(late)), float(np.percentile(late, 99)), float(np.mean(late > 0.5e6 * period_s))
+
+
 def main() -> int:
     """Relay (``--role 1|2``), lead (``--role 0``), or the whole measurement (no ``--role``)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -111,6 +139,11 @@ def main() -> int:
         return _relay_or_lead(a.role, a.rounds, a.busy_us)
     us = measure(a.rounds, a.busy_us)
     print(f"3-process ring, empty callbacks: {us:.0f} us per round trip ({1e6 / us:.0f} loops/s)")
+    med, p99, share = timer_floor()
+    print(
+        f"bare 1 kHz thread: lateness median {med:.0f} us, p99 {p99:.0f} us, "
+        f"{100 * share:.1f} % > 0.5 ms late"
+    )
     return 0
 
 

@@ -8,6 +8,7 @@ stops its nodes by pid, and the fixtures kill anything left (also on failure).
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import signal
@@ -119,6 +120,14 @@ def test_collision_bag_is_complete_and_readable(collision_run):
     assert re.search(r"tracking RMS \(up to t = 1\.000 s\): [0-9.]+ mm", res.stdout), res.stdout
     m = re.search(r"hold error max \(from t = 1\.501 s\): ([0-9.]+) mm", res.stdout)
     assert m and float(m.group(1)) <= 5.0, res.stdout
+    pc = json.loads((bag / "summary.json").read_text())["plant_commands"]
+    assert pc == {
+        "rejected": 0,
+        "late": 0,
+        "missing": 0,
+        "intervals": 3000,
+    }  # lockstep: every command in time
+    assert "realtime:" not in res.stdout
 
 
 def _first_event_s(msgs) -> float:

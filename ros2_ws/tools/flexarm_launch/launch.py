@@ -525,6 +525,19 @@ def _summary(
     ):
         if isinstance(v, (int, float)) and math.isfinite(v):
             lines.append(f"{label}: {1e3 * v:.2f} mm")
+    pc = summary.get("plant_commands") or {}
+    if sc["mode"] == "realtime" and pc.get("intervals"):
+        share = pc["missing"] / pc["intervals"]
+        lines.append(
+            f"realtime: {pc['missing']} of {pc['intervals']} intervals began without their command "
+            f"({100 * share:.1f} %), {pc['late']} commands late"
+        )
+        if share > 0.01:
+            lines.append(
+                "warning: the loop was not closed in real time on this machine (the plant held stale "
+                "torques): the results above are not those of the designed 1 kHz loop; use lockstep "
+                "(README: Graph speed)"
+            )
     if record_dir is not None:
         lines.append(f"bag: {record_dir}")
     else:

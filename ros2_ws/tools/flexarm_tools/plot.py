@@ -88,6 +88,8 @@ class RunData:
     gt_tip: np.ndarray = field(default_factory=_empty2)
     gt_collision: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     gt_torque: np.ndarray = field(default_factory=_empty2)
+    #: the plant's command counters in its last ground_truth (rejected, late, missing), None without one
+    gt_counters: tuple[int, int, int] | None = None
     est_t: np.ndarray = field(default_factory=_empty_t)
     est_tip: np.ndarray = field(default_factory=_empty2)
     est_r: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -132,6 +134,8 @@ def run_from_messages(messages: Iterable[tuple[str, int, Any]]) -> RunData:
         run.gt_tip = np.array([[m.tip.x, m.tip.y] for m in gt], dtype=float)
         run.gt_collision = np.array([bool(m.collision_applied) for m in gt])
         run.gt_torque = np.array([list(m.applied_torque)[:2] for m in gt], dtype=float)
+        last = max(gt, key=lambda m: _stamp_ns(m.header))
+        run.gt_counters = (int(last.rejected_commands), int(last.late_commands), int(last.missing_commands))
     est = cols["state_estimate"]
     if est:
         run.est_t = np.array([_stamp_ns(m.header) for m in est], dtype=np.int64)
@@ -307,6 +311,8 @@ def summarize(
       detection to the end.
     * ``peak_torque_Nm``: max |τ1|, |τ2| of the torque commands (else the applied torque).
     * ``estimation_tip_error``: RMS / max of the estimated against the true tip (simulation).
+    * ``plant_commands``: the simulator's counters at its last sample (rejected, late, missing:
+      intervals that began without their command; in lockstep 0) and the number of intervals.
 
     ``run`` may also be a bag path (read with :func:`load_run`).
     """
@@ -385,6 +391,12 @@ def summarize(
         "peak_torque_Nm": [float(np.max(np.abs(torque[:, i]))) for i in range(2)] if len(torque) else None,
         "peak_torque_source": torque_src,
         "estimation_tip_error": est_err,
+        "plant_commands": None
+        if run.gt_counters is None
+        else dict(
+            zip(("rejected", "late", "missing"), run.gt_counters, strict=True),
+            intervals=max(0, len(run.gt_t) - 1),
+        ),
         "residual_r_max": float(np.max(r_valid)) if len(r_valid) else None,
         "thresholds": th,
         "counts": dict(sorted(run.counts.items())),
