@@ -24,7 +24,7 @@
     collision_link: 0         # i: 0 (none), 1 or 2
     collision_position: 0.15  # x_ci, m from the link's hub, in (0, L_i]
     collision_time: 1.0       # t_c, s (applied in the step (t_k, t_k+1] that contains it; 0 = the first step)
-    collision_impulse: 1.0    # s_i0, N s (design.md default: 1 kg at 1 m/s)
+    collision_impulse: 0.5    # s_i0, N s (as paper_collision; hard_collision: 1.0, design.md)
     # optional sustained contact: transverse force on [contact_start, contact_end) (0 = none)
     contact_link: 0
     contact_position: 0.15    # m from the link's hub, in (0, L_i]
