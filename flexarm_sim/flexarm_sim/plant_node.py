@@ -91,7 +91,7 @@ DEFAULTS: dict[str, Any] = {
     "collision_link": 0,
     "collision_position": 0.15,
     "collision_time": 1.0,
-    "collision_impulse": 1.0,
+    "collision_impulse": 0.5,
     "contact_link": 0,
     "contact_position": 0.15,
     "contact_start": 1.0,
