@@ -60,11 +60,11 @@
     # reference velocity); > 0 = brake from the path's reference state to rest at (X_c, Y_c) in this
     # many s (quintic, continuous v_eq), then eq. (55). Beyond the paper; see BrakeToPoint.
     suspend_brake_time: 0.0
-    # Hyperplane used while SUSPENDED (beyond the paper): q1, q5 of eq. (48) (beam-rate weights of
+    # suspend_law "smc" only: hyperplane used while SUSPENDED (beyond the paper): q1, q5 of eq. (48) (beam-rate weights of
     # links 1 and 2) for a design that damps the first beam mode the stop excites. = q1, q5: one design.
     suspend_q1: 100000.0
     suspend_q5: 500.0
-    # Recovery hyperplane for a hard hit (beyond the paper; see TipController): while
+    # suspend_law "smc" only: recovery hyperplane for a hard hit (beyond the paper; TipController): while
     # ||sigma|| of the suspend hyperplane exceeds suspend_recovery_sigma[0] (until it drops below [1])
     # law (53) runs on a hyperplane from these q1..q12 (heavy joint-rate weights q9, q11 = 1e5,
     # angle weights q10, q12 = 5e6, q1 = q5 = 1e4), torque vector scaled, not clipped, at
