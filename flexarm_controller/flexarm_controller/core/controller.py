@@ -92,7 +92,9 @@ class TipController:
         q_susp = list(cfg.q)
         q_susp[0], q_susp[4] = cfg.suspend_q1, cfg.suspend_q5  # q1, q5
         q_susp = tuple(q_susp)
-        if q_susp == tuple(cfg.q):
+        # Only suspend_law "smc" runs these SMC suspend laws; "lqr" (below) needs neither design.
+        smc_suspend = cfg.suspend_law == "smc"
+        if q_susp == tuple(cfg.q) or not smc_suspend:
             self.suspend_design, self.suspend_law = self.design, self.law
         else:
             self.suspend_design = design_for_model(
@@ -114,7 +116,7 @@ class TipController:
         self.recovery_on, self.recovery_off = cfg.suspend_recovery_sigma
         self.recovery_design: SMCDesign | None = None
         self.recovery_law: SlidingModeLaw | None = None
-        if self.recovery_on > 0.0:
+        if self.recovery_on > 0.0 and smc_suspend:
             self.recovery_design = design_for_model(
                 model,
                 cfg.suspend_recovery_q,

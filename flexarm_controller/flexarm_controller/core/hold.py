@@ -43,9 +43,13 @@ def tip_jacobian(model: Any, v0: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray((np.asarray(model.tip_position(V)).imag / h).T)
 
 
-def tip_velocity_jacobian(model: Any, v0: np.ndarray) -> np.ndarray:
-    """Tip velocity (dX/dt, dY/dt) = J_p(q) q_dot as rows on the rate states of v (2, n), at rest."""
-    Jp = tip_jacobian(model, v0)
+def tip_velocity_jacobian(model: Any, v0: np.ndarray, Jp: np.ndarray | None = None) -> np.ndarray:
+    """Tip velocity (dX/dt, dY/dt) = J_p(q) q_dot as rows on the rate states of v (2, n), at rest.
+
+    ``Jp``: ``tip_jacobian(model, v0)`` if the caller has it already.
+    """
+    if Jp is None:
+        Jp = tip_jacobian(model, v0)
     Jv = np.zeros_like(Jp)
     Jv[:, model.idx_du] = Jp[:, model.idx_u]
     Jv[:, model.idx_dtheta] = Jp[:, model.idx_theta]
@@ -98,7 +102,7 @@ class TipHoldLQR:
         v0 = np.asarray(v0, dtype=float).reshape(n)
         Ad, Bd = model.linearize(v0, discrete=True)  # one RK4 step of model.dt, ZOH torque
         Jp = tip_jacobian(model, v0)
-        Jv = tip_velocity_jacobian(model, v0)
+        Jv = tip_velocity_jacobian(model, v0, Jp)
         Q = tip_position_weight * Jp.T @ Jp + tip_velocity_weight * Jv.T @ Jv + state_weight * np.eye(n)
         hi = higher_mode_rate_indices(model)
         Q[hi, hi] += higher_mode_rate_weight
