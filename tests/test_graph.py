@@ -118,8 +118,13 @@ def test_collision_bag_is_complete_and_readable(collision_run):
     assert ks == list(range(samples))
     assert "bag:" in res.stdout and "collision detected" in res.stdout
     assert re.search(r"tracking RMS \(up to t = 1\.000 s\): [0-9.]+ mm", res.stdout), res.stdout
-    m = re.search(r"hold error max \(from t = 1\.501 s\): ([0-9.]+) mm", res.stdout)
+    m = re.search(
+        r"hold error vs ground-truth impact point: max ([0-9.]+) mm, end [0-9.]+ mm \(from t = 1\.501 s\)",
+        res.stdout,
+    )
     assert m and float(m.group(1)) <= 5.0, res.stdout
+    assert re.search(r"hold error vs the controller's hold point: max [0-9.]+ mm", res.stdout), res.stdout
+    assert "warning: beam 1 deflection peaked at" in res.stdout  # 0.5 N s is outside the model (scenario)
     pc = json.loads((bag / "summary.json").read_text())["plant_commands"]
     assert pc == {
         "rejected": 0,
@@ -138,15 +143,24 @@ def _first_event_s(msgs) -> float:
     return t_first
 
 
+def true_impact_tip(msgs) -> tuple[float, np.ndarray]:
+    """Time (s) and ground-truth tool position of the first sample an impulse or a contact acted."""
+    for _, m in msgs["/flexarm/ground_truth"]:
+        if m.collision_applied or m.contact_force > 0.0:
+            return stamp_s(m), np.array([m.tip.x, m.tip.y])
+    raise AssertionError("no impact in the ground truth")
+
+
 def _hold_error_after(msgs, t_first: float) -> float:
+    """Largest distance of the true tool from the TRUE tip at the impact, from t_d + 0.5 s on."""
     status = [m for _, m in msgs["/flexarm/controller_status"]]
     held = [m for m in status if stamp_s(m) >= t_first + 0.5]
     assert held and all(m.mode == "SUSPENDED" for m in held)
-    hold = np.array([held[0].hold_position.x, held[0].hold_position.y])
+    _, impact = true_impact_tip(msgs)
     tips = np.array(
         [[m.tip.x, m.tip.y] for _, m in msgs["/flexarm/ground_truth"] if stamp_s(m) >= t_first + 0.5]
     )
-    return float(np.linalg.norm(tips - hold, axis=1).max())
+    return float(np.linalg.norm(tips - impact, axis=1).max())
 
 
 def test_collision_detected_at_impact(collision_run):
@@ -159,9 +173,16 @@ def test_collision_detected_at_impact(collision_run):
 
 
 def test_paper_collision_tip_held_within_5_mm(collision_run):
-    """0.5 N s, the paper's r(k): the hold LQR keeps the true tip within 5 mm of (X_c, Y_c)."""
+    """0.5 N s, the paper's r(k): the true tip stays within 5 mm of the true tip at the impact (Fig. 7).
+
+    The controller's hold point (X_c, Y_c) is its estimate of that point, taken before the impact
+    corrupted the filter: within 1 mm of the truth.
+    """
     _, _, msgs = collision_run
     assert _hold_error_after(msgs, _first_event_s(msgs)) <= 5e-3
+    _, impact = true_impact_tip(msgs)
+    st = [m for _, m in msgs["/flexarm/controller_status"] if m.mode == "SUSPENDED"][0]
+    assert np.hypot(st.hold_position.x - impact[0], st.hold_position.y - impact[1]) <= 1e-3
 
 
 def test_nis_collision_detected_and_tip_held(tmp_path):

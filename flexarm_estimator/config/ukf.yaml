@@ -17,6 +17,12 @@
     update_points: redraw         # eqs. (27)-(30) on sigma points redrawn from (v(k+1|k), P(k+1|k)) as filterpy does,
                                   # or "propagated" (X_i(k+1|k), the paper read literally: GWG^T left out of P_yy)
     process_noise_intensity: 1.0e-5   # W, state-unit^2/s: Q_d = W dt I_{4N+4} added in eq. (26) (G = I, design.md)
+    # where W enters Q_d: all (every state, G = I: the paper's W, needed by its r(k) > 1e-7 of eq. 36) |
+    # rates (u_dot, theta_dot only: gamma of eq. 12 are forces; the plant's default noise). With rates the
+    # filter is consistent (NIS mean ~4, so the chi-square NIS threshold means what it says), a contact
+    # force shows in the NIS within 2-4 samples (with all: ~15-25), and a closed loop on the estimate stays
+    # stable on a plant with N = 6 modes and perturbed E, tip masses (with all it diverges) (design.md)
+    process_noise_states: all
     observation_noise: 1.0e-8     # V = v I_4 of eq. (29), output-unit^2 per sample (E = I)
     initial_theta1: 0.60          # rad: initial estimate, arm at rest (section 6.1)
     initial_theta2: -0.72         # rad

@@ -21,6 +21,15 @@ float64[2] applied_torque
 # true if a collision impulse or contact force acted in (t_{k-1}, t_k]
 bool collision_applied
 
+# validity range of the model (small deflection, elastic) at t_k, per beam i = 1, 2:
+# largest deflection ratio max_x |u_i(x)| / l_i (-) and largest surface bending stress
+# E (h_i / 2) max_x |u_i''(x)| (Pa; h_i = in-plane beam thickness); see arm_params.yaml yield_stress
+float64[2] deflection_ratio
+float64[2] bending_stress
+
+# normal force of the obstacles (posts) on the arm at t_k, N (0 without contact)
+float64 contact_force
+
 # plant counters since start: torque commands rejected (NaN, size, stamp),
 # late (realtime: arrived after their interval began), missing (realtime: no
 # new command for an interval, zero-order hold used)

@@ -5,8 +5,17 @@ std_msgs/Header header
 
 string MODE_TRACKING = "TRACKING"
 string MODE_SUSPENDED = "SUSPENDED"
-# TRACKING: reference of eq. (56); SUSPENDED: reference frozen at (X_c, Y_c), eq. (55)
+string MODE_STOPPED = "STOPPED"
+# TRACKING: reference of eq. (56); SUSPENDED: the collision reaction runs (suspend: reference
+# frozen at (X_c, Y_c), eq. (55); retract: backing off along the path; compliant: joint damping);
+# STOPPED: safety envelope breached or hold diverging: damped stop within the torque limits
 string mode
+
+# collision reaction configured: "suspend" | "retract" | "compliant"
+string reaction
+
+# why the controller entered STOPPED ("" while not stopped)
+string stop_reason
 
 # true while the estimate watchdog holds the safe state (no estimate for too long)
 bool watchdog_active
@@ -22,3 +31,4 @@ uint64 commands_sent
 uint64 saturated_commands
 uint64 rejected_estimates
 uint64 watchdog_trips
+uint64 safety_stops

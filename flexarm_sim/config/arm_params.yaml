@@ -57,3 +57,11 @@ n_modes: 2                  # N: assumed modes per link, eq. (8) (section 6)
 
 # --- collision (eq. 5) ---
 collision_impulse: 1.0      # s_i0, N s: default impulse; the paper gives none (design.md: 1 kg at 1 m/s; the paper's r(k) detector needs >~0.5 N s)
+
+# --- validity range of the model ---
+# Yield stress of the beams (0.2 % proof stress). The paper gives none. Phosphor bronze strip
+# (CuSn6 / C51900) yields at roughly 0.2-0.6 GPa from soft to spring temper; 4.0e8 Pa is a
+# half-hard strip. The plant reports the surface bending stress E (h_i / 2) max |u_i''| per beam
+# (ArmState.bending_stress) and the launcher warns when a run passed it: past yield the linear
+# elastic Euler-Bernoulli beams of eqs. (1)-(2) are no longer the physics.
+yield_stress: 4.0e+8        # sigma_y, Pa (chosen: half-hard phosphor bronze)

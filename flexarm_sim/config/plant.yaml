@@ -31,6 +31,17 @@
     contact_start: 1.0        # s
     contact_end: 1.2          # s
     contact_force: 2.0        # N
+    # obstacle: a fixed round post in the arm's plane that any point of either deflected link or the
+    # tool can run into (flexarm_sim/core/contact.py); Hunt-Crossley normal force
+    # F = k d^1.5 + lambda d^1.5 d_dot >= 0 on the penetration d of (radius + half the beam thickness)
+    obstacle_x: 0.0           # m, centre X in the base frame O1XY
+    obstacle_y: 0.0           # m, centre Y
+    obstacle_radius: 0.0      # m (0 = no obstacle)
+    obstacle_stiffness: 200000.0   # k, N/m^1.5: a soft rubber sleeve (E* ~ 1.5 MPa on a 1 cm post; 6 N at 1 mm)
+    obstacle_damping: 300000.0     # lambda, N s/m^2.5: lambda / k = 1.5 s/m, restitution ~0.7 at 0.3 m/s
+    # range of the model: when a beam deflects past this ratio of its length (or the state is not
+    # finite) the plant publishes the sample, logs "out of range: ..." and exits 4 (design.md)
+    deflection_limit: 0.3
     command_timeout: 2.0      # s (lockstep): no torque_command for t_k in this time -> error, exit 3
     autostart: true           # true: start once torque_command has a publisher and strain has
                               # min_subscribers subscribers; false: wait for the plant/start service

@@ -24,8 +24,19 @@ Timing modes (parameter ``mode``):
   [t_{j+1}, t_{j+2}); it is *late* if it arrives after that step began, and a
   step that begins without it counts as *missing*.
 
+Obstacle (parameters ``obstacle_*``, radius 0 = none): a fixed post in the arm's plane that any
+point of either deflected link or the tool can run into; Hunt-Crossley normal force, see
+:mod:`flexarm_sim.core.contact`. ``ground_truth.contact_force`` carries its force each sample.
+
+Range of the model (:mod:`flexarm_sim.core.beam_range`): every sample ``ground_truth`` carries the
+deflection ratio and bending stress of both beams. When a beam's deflection passes
+``deflection_limit`` (ratio of l_i, default 0.30) or the state is not finite, the plant publishes
+that sample, logs an error line starting with ``out of range:`` and ends with exit code 4: past it
+the small-deflection model of eqs. (1)-(2) is no longer physics and the run is not evidence.
+
 Exit codes: 0 after the last sample K = round(duration / dt) or on SIGINT/SIGTERM,
-2 for a bad parameter (the message names the key), 3 for a lockstep command timeout.
+1 if the core fails otherwise, 2 for a bad parameter (the message names the key), 3 for a
+lockstep command timeout, 4 when the state left the model's range (``out of range:``).
 """
 
 from __future__ import annotations
@@ -53,6 +64,8 @@ from std_srvs.srv import Trigger
 
 from flexarm_msgs.msg import ArmState, Strain, TorqueCommand
 from flexarm_msgs.srv import InjectCollision
+from flexarm_sim.core.beam_range import DEFLECTION_LIMIT, BeamRange
+from flexarm_sim.core.contact import Obstacle
 from flexarm_sim.core.model import FlexArmModel
 from flexarm_sim.core.params import ArmParams, ParameterError, load_params
 from flexarm_sim.core.simulation import PROCESS_NOISE_STATES, ContactForce, Impulse, Plant
@@ -73,7 +86,11 @@ EXIT_OK = 0
 EXIT_SIMULATION_ERROR = 1
 EXIT_BAD_PARAMETER = 2
 EXIT_COMMAND_TIMEOUT = 3
+EXIT_OUT_OF_RANGE = 4
 MODES = ("lockstep", "realtime")
+
+#: Defaults of the obstacle's contact law (stiffness, damping), as the core's Obstacle has them.
+OBSTACLE_DEFAULTS = {f.name: f.default for f in dataclasses.fields(Obstacle)}
 
 #: Declared parameters and their defaults (also written out in config/plant.yaml; a test keeps them equal).
 DEFAULTS: dict[str, Any] = {
@@ -97,6 +114,12 @@ DEFAULTS: dict[str, Any] = {
     "contact_start": 1.0,
     "contact_end": 1.2,
     "contact_force": 2.0,
+    "obstacle_x": 0.0,
+    "obstacle_y": 0.0,
+    "obstacle_radius": 0.0,
+    "obstacle_stiffness": OBSTACLE_DEFAULTS["stiffness"],
+    "obstacle_damping": OBSTACLE_DEFAULTS["damping"],
+    "deflection_limit": DEFLECTION_LIMIT,
     "command_timeout": 2.0,
     "autostart": True,
     "min_subscribers": 1,
@@ -137,6 +160,12 @@ class PlantConfig:
     contact_start: float
     contact_end: float
     contact_force: float
+    obstacle_x: float
+    obstacle_y: float
+    obstacle_radius: float
+    obstacle_stiffness: float
+    obstacle_damping: float
+    deflection_limit: float
     command_timeout: float
     autostart: bool
     min_subscribers: int
@@ -229,6 +258,12 @@ def check_config(values: dict[str, Any], arm_overrides: dict[str, Any] | None = 
         contact_start=_number("contact_start", v["contact_start"]),
         contact_end=_number("contact_end", v["contact_end"]),
         contact_force=_number("contact_force", v["contact_force"]),
+        obstacle_x=_number("obstacle_x", v["obstacle_x"]),
+        obstacle_y=_number("obstacle_y", v["obstacle_y"]),
+        obstacle_radius=_number("obstacle_radius", v["obstacle_radius"]),
+        obstacle_stiffness=_number("obstacle_stiffness", v["obstacle_stiffness"]),
+        obstacle_damping=_number("obstacle_damping", v["obstacle_damping"]),
+        deflection_limit=_number("deflection_limit", v["deflection_limit"]),
         command_timeout=_number("command_timeout", v["command_timeout"]),
         autostart=_boolean("autostart", v["autostart"]),
         min_subscribers=_integer("min_subscribers", v["min_subscribers"], 0),
@@ -236,6 +271,23 @@ def check_config(values: dict[str, Any], arm_overrides: dict[str, Any] | None = 
         realtime_priority=_integer("realtime_priority", v["realtime_priority"], 0, 99),
         arm_overrides=dict(arm_overrides or {}),
     )
+    if out["obstacle_radius"] < 0:
+        raise ConfigError(f"obstacle_radius: must be >= 0 m (0 = no obstacle), got {out['obstacle_radius']}")
+    if out["obstacle_radius"] > 0:
+        try:
+            Obstacle(
+                x=out["obstacle_x"],
+                y=out["obstacle_y"],
+                radius=out["obstacle_radius"],
+                stiffness=out["obstacle_stiffness"],
+                damping=out["obstacle_damping"],
+            )
+        except ValueError as exc:
+            raise ConfigError(f"obstacle_{exc}") from None
+    if not 0.0 < out["deflection_limit"] <= 1.0:
+        raise ConfigError(
+            f"deflection_limit: must be a ratio of the beam length in (0, 1], got {out['deflection_limit']}"
+        )
     if out["command_timeout"] <= 0:
         raise ConfigError(f"command_timeout: must be > 0 s, got {out['command_timeout']}")
     if out["collision_link"]:
@@ -326,13 +378,29 @@ class PlantNode(Node):
         # Compile (or load from cache) the core's fast kernels now, not in the first sample.
         warmup = getattr(self.model, "warmup", None)
         self.compiled_core = bool(warmup()) if callable(warmup) else False
+        obstacles = ()
+        if cfg.obstacle_radius > 0:
+            obstacles = (
+                Obstacle(
+                    x=cfg.obstacle_x,
+                    y=cfg.obstacle_y,
+                    radius=cfg.obstacle_radius,
+                    stiffness=cfg.obstacle_stiffness,
+                    damping=cfg.obstacle_damping,
+                ),
+            )
+        self.beam_range = BeamRange(self.model)
+        # RK4 sub-steps: at least the stable number for this N (a plant with more modes than the
+        # filter, e.g. N = 6, needs 2 at dt = 1 ms); the contact integrator adds its own when needed
+        self.substeps = max(cfg.substeps, self.model.stable_substeps(cfg.dt))
         self.plant = Plant(
             self.model,
             seed=cfg.seed,
             process_noise=cfg.process_noise,
             observation_noise=cfg.observation_noise,
-            substeps=cfg.substeps,
+            substeps=self.substeps,
             process_noise_states=cfg.process_noise_states,
+            obstacles=obstacles,
         )
         self.plant.reset(self.model.state(theta=(cfg.initial_theta1, cfg.initial_theta2)))
         if cfg.collision_link:
@@ -411,7 +479,8 @@ class PlantNode(Node):
         self._waiting_logged = 0.0
         self._rt_lateness = np.zeros(self._last_k + 1)
         self.get_logger().info(
-            f"{cfg.mode}, dt = {cfg.dt} s, K = {self._last_k} samples ({cfg.duration} s), N = {cfg.modes}, "
+            f"{cfg.mode}, dt = {cfg.dt} s, K = {self._last_k} samples ({cfg.duration} s), N = {cfg.modes} "
+            f"({self.substeps} RK4 sub-steps), "
             f"seed {cfg.seed}, noise process={cfg.process_noise} observation={cfg.observation_noise}, "
             f"core {'compiled' if self.compiled_core else 'numpy'}; "
             + (
@@ -543,18 +612,40 @@ class PlantNode(Node):
         self._truth.tip.y = float(tip[1])
         self._truth.applied_torque = f
         self._truth.collision_applied = bool(event)
+        ratio, stress = self.beam_range(v)
+        self._truth.deflection_ratio = ratio
+        self._truth.bending_stress = stress
+        self._truth.contact_force = float(self.plant.contact_force)
         self._truth.rejected_commands = self.rejected
         self._truth.late_commands = self.late
         self._truth.missing_commands = self.missing
         self._pub_truth.publish(self._truth)
         self._pub_clock.publish(self._clock_msg)
+        if ratio.max() > self.cfg.deflection_limit:
+            i = int(np.argmax(ratio))
+            self._out_of_range(
+                f"beam {i + 1} deflection {100 * ratio[i]:.1f} % of l{i + 1} > deflection_limit "
+                f"{100 * self.cfg.deflection_limit:.0f} % at t = {t_ns * 1e-9:.3f} s (k = {k}): the "
+                f"small-deflection beam model no longer holds"
+            )
+
+    def _out_of_range(self, why: str) -> None:
+        """Stop the run: the state left the range where the model is physics (exit code 4)."""
+        if self.done:
+            return
+        self.get_logger().error(f"out of range: {why}")
+        self._stop.set()
+        self._end(EXIT_OUT_OF_RANGE)
 
     def _step(self, f: np.ndarray) -> bool | None:
         """Integrate one sample period with torque f; None (and the node ends, exit 1) if the core fails."""
         try:
             with self._plant_lock:
                 return bool(self.plant.step(f))
-        except (FloatingPointError, ValueError) as exc:
+        except FloatingPointError as exc:
+            self._out_of_range(f"state not finite in the step from k = {self.plant.k} ({exc})")
+            return None
+        except ValueError as exc:
             self.get_logger().error(f"simulation failed in the step from k = {self.plant.k}: {exc}")
             self._end(EXIT_SIMULATION_ERROR)
             return None

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import yaml
 from flexarm_sim.core.params import flatten_parameters
+from flexarm_sim.core.simulation import PROCESS_NOISE_STATES
 
 from .detectors import METHODS, CollisionMonitor, nis_threshold
 from .estimator import CollisionEstimator
@@ -116,6 +117,7 @@ class UkfSettings:
     kappa: int
     update_points: str
     process_noise_intensity: float
+    process_noise_states: str
     observation_noise: float
     initial_theta1: float
     initial_theta2: float
@@ -187,6 +189,7 @@ def parse_settings(values: dict[str, Any]) -> UkfSettings:
         kappa=kappa,
         update_points=_choice("update_points", v["update_points"], UPDATE_POINTS),
         process_noise_intensity=W,
+        process_noise_states=_choice("process_noise_states", v["process_noise_states"], PROCESS_NOISE_STATES),
         observation_noise=_positive("observation_noise", v["observation_noise"]),
         initial_theta1=_number("initial_theta1", v["initial_theta1"]),
         initial_theta2=_number("initial_theta2", v["initial_theta2"]),
@@ -249,11 +252,29 @@ def build_model(s: UkfSettings) -> Any:
     return FlexArmModel(params, n_modes=s.modes)
 
 
-def build_estimator(s: UkfSettings, model: Any = None) -> CollisionEstimator:
-    """Model, UKF (eqs. 18-33) and detectors for the settings; Q_d = W Δt I (G = I), V = v I_4."""
-    model = build_model(s) if model is None else model
+def process_noise_covariance(s: UkfSettings, model: Any) -> np.ndarray:
+    """Q_d of eq. (26): W Δt on every state (``all``, G = I) or on the rate states only (``rates``).
+
+    ``all`` is the paper's W = 1e-5 I_{4N+4} read as the filter's tuning (design.md); the paper's
+    r(k) > 1e-7 (eq. 36) needs it. ``rates`` is the physical noise of eq. (12), γ a set of modal and
+    shaft forces that change velocities only, which is also the plant's default: the filter is
+    then consistent (NIS mean ≈ 4, χ²₄ as the NIS threshold assumes; with ``all`` ≈ 1.2) and far
+    more sensitive to a contact force, and it keeps a closed loop on its estimate stable on a plant
+    with more modes and perturbed parameters than the filter (design.md, "filter process noise").
+    """
     n = int(model.n_state)
-    Q = s.process_noise_intensity * float(model.dt) * np.eye(n)
+    q = np.full(n, s.process_noise_intensity * float(model.dt))
+    if s.process_noise_states == "rates":
+        N2 = 2 * int(model.n_modes)
+        q[N2 : 2 * N2] = 0.0  # u_ik
+        q[-2:] = 0.0  # theta_i
+    return np.diag(q)
+
+
+def build_estimator(s: UkfSettings, model: Any = None) -> CollisionEstimator:
+    """Model, UKF (eqs. 18-33) and detectors; Q_d per ``process_noise_covariance``, V = v I_4."""
+    model = build_model(s) if model is None else model
+    Q = process_noise_covariance(s, model)
     V = s.observation_noise * np.eye(4)
     ukf = FlexArmUKF(
         model,

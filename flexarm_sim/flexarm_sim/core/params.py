@@ -77,6 +77,7 @@ class ArmParams:
     dt: float  # Delta t, s
     n_modes: int  # N
     collision_impulse: float  # s_i0, N s
+    yield_stress: float  # sigma_y, Pa: validity range of the elastic beam model (range check)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):

@@ -9,6 +9,12 @@ w(k) ~ N(0, W dt) is added to every state (G = I). The output y(k) = C v(k) + et
 eta ~ N(0, V) (eq. 13/16). Times of events are compared on the integer sample grid
 (round(t / dt) when t is on the grid), never by float equality, so an impulse at t_c = 1 s with
 dt = 1 ms acts in the step that ends at k = 1000 and first shows in y(1001).
+
+Fixed round posts (``Obstacle``, Hunt-Crossley contact of ``contact.py``) act as a state-dependent
+generalized force g(v): in a step (or part of a split step) where a post can touch the arm, the
+sample is integrated by ``ContactModel.step``: classical RK4 of dv/dt = F(v, f) + [M^-1 g(v)] with g
+re-evaluated at every stage, in max(plant sub-steps, ``ContactModel.substeps``) sub-steps. Where no
+post can touch within the step, the step is exactly the one without obstacles.
 """
 
 from __future__ import annotations
@@ -20,9 +26,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .contact import ContactModel, ContactResult, Obstacle
 from .model import FlexArmModel
 
-__all__ = ["ContactForce", "Impulse", "Plant", "SimResult", "simulate"]
+__all__ = ["ContactForce", "Impulse", "Obstacle", "Plant", "SimResult", "simulate"]
 
 _GRID_TOL = 1e-9  # a time within 1e-9 samples of a grid point is on the grid
 
@@ -106,6 +113,9 @@ class Plant:
       ``"rates"``: only the rate states u̇_ik, θ̇_i — the physical reading of eq. (12), where the
       disturbance γ = [γ_ik, γ_θi] is a set of (modal and shaft) forces, which change velocities,
       never positions, directly. The plant node and the scenarios use it.
+    obstacles : fixed round posts (``Obstacle``) the arm can run into (Hunt-Crossley contact,
+      ``contact.ContactModel``); ``set_obstacles`` changes them, ``contact`` / ``contact_force``
+      report the contact at the current state.
     """
 
     def __init__(
@@ -116,6 +126,7 @@ class Plant:
         observation_noise: bool = True,
         substeps: int | None = 1,
         process_noise_states: str = "all",
+        obstacles: Sequence[Obstacle] = (),
     ) -> None:
         self.model = model
         if substeps is None:
@@ -143,7 +154,40 @@ class Plant:
         self._w_scale = w_std * mask
         self._w_std = w_std
         self._v_std = math.sqrt(model.params.observation_noise)  # eta ~ N(0, V)
+        self._contact: ContactModel | None = None
+        self._contact_k = -1
+        self._contact_at: ContactResult | None = None
+        self.set_obstacles(obstacles)
         self.reset()
+
+    def set_obstacles(self, obstacles: Sequence[Obstacle]) -> None:
+        """Replace the fixed posts (empty: none; then every step is the obstacle-free one)."""
+        obs = tuple(obstacles)
+        self._contact = ContactModel(self.model, obs) if obs else None
+        z = np.zeros(self.model.n_q)
+        z.setflags(write=False)
+        self._no_contact = ContactResult(0.0, (), z, 0.0)
+        self._contact_k = -1
+
+    @property
+    def obstacles(self) -> tuple[Obstacle, ...]:
+        """The fixed posts in the arm's plane."""
+        return () if self._contact is None else self._contact.obstacles
+
+    @property
+    def contact(self) -> ContactResult:
+        """Contact of the posts with the arm at the current state v(k) (forces, points, generalized force)."""
+        if self._contact is None:
+            return self._no_contact
+        if self._contact_k != self._k or self._contact_at is None:
+            self._contact_at = self._contact.evaluate(self._v)
+            self._contact_k = self._k
+        return self._contact_at
+
+    @property
+    def contact_force(self) -> float:
+        """Total normal force of the posts on the arm at v(k) (N); 0.0 without contact."""
+        return self.contact.force
 
     def reset(self, v0: ArrayLike | None = None, seed: int | None = None) -> None:
         """Set the state to v0 (default zeros), k = 0, clear events, restart the noise streams (seed)."""
@@ -162,6 +206,7 @@ class Plant:
         self._rng_v = np.random.default_rng(obs)
         self._y: NDArray | None = None
         self._y_k = -1
+        self._contact_k = -1
 
     @property
     def k(self) -> int:
@@ -218,15 +263,23 @@ class Plant:
         """Integrate t_k -> t_{k+1} with torque f = (tau1, tau2) (N m) held; return True if an event acted.
 
         Impulses with time in (t_k, t_{k+1}] jump the velocities at their time (dq+ = dq + M^-1 J^T s0);
-        contact forces act over the part of the step inside [start, end). Then w ~ N(0, W dt) is added.
+        contact forces act over the part of the step inside [start, end); obstacle contact is
+        integrated where a post can touch (module docstring). Then w ~ N(0, W dt) is added.
+        "Acted" includes an obstacle force that was non-zero at some RK4 stage of the step.
         """
         f = np.asarray(f, dtype=float).reshape(2)
         if not np.isfinite(f).all():
             raise ValueError(f"f: torques must be finite, got {f}")
         m, k = self.model, self._k
+        cm = self._contact
         if not self._events:  # the common sample: one RK4 step (compiled path), noise, no bookkeeping
-            v = m.step(self._v, f, dt=m.dt, substeps=self.substeps)
-            return self._finish(v, k, False)
+            plan = None if cm is None else cm.plan(self._v, m.dt)
+            if plan is None:
+                v = m.step(self._v, f, dt=m.dt, substeps=self.substeps)
+                return self._finish(v, k, False)
+            n_sub = max(self.substeps, plan.substeps)
+            v, acted = cm.step(self._v, f, m.dt, n_sub, pairs=plan.pairs)
+            return self._finish(v, k, acted)
         # Split points inside (k, k+1] in units of samples.
         cuts: set[float] = {float(k + 1)}
         acted = False
@@ -249,7 +302,13 @@ class Plant:
                 acted = acted or bool(ext)
                 h = (e - s) * m.dt
                 n_sub = max(1, math.ceil(self.substeps * (e - s) - 1e-9))
-                v = m.step(v, f, dt=h, substeps=n_sub, external=ext or None)
+                plan = None if cm is None else cm.plan(v, h)
+                if plan is None:
+                    v = m.step(v, f, dt=h, substeps=n_sub, external=ext or None)
+                else:
+                    n_sub = max(n_sub, plan.substeps)
+                    v, hit = cm.step(v, f, h, n_sub, external=ext or None, pairs=plan.pairs)
+                    acted = acted or hit
                 s = e
             for ev in self._events:
                 if isinstance(ev, Impulse) and self._grid(ev.time) == e:
@@ -303,13 +362,15 @@ def simulate(
     observation_noise: bool = True,
     substeps: int | None = 1,
     process_noise_states: str = "all",
+    obstacles: Sequence[Obstacle] = (),
 ) -> SimResult:
     """Run the plant for duration (s) from v0 with f(k) = controller(k, t_k, y(k)) each sample.
 
-    Returns one row per sample k = 0..K, K = round(duration / dt). Reproducible for a seed.
+    obstacles : fixed posts of the plant (``Plant``). Returns one row per sample k = 0..K,
+    K = round(duration / dt). Reproducible for a seed.
     """
     dur = _check_real("duration", duration, nonneg=True)
-    plant = Plant(model, seed, process_noise, observation_noise, substeps, process_noise_states)
+    plant = Plant(model, seed, process_noise, observation_noise, substeps, process_noise_states, obstacles)
     plant.reset(v0)
     for ev in events:
         plant.schedule(ev)

@@ -3,6 +3,9 @@
 # amplitude into the second beam mode (42.4 Hz), which 2 x 20 N m can reduce by at most 3.1 mm/s
 # (flexarm_controller.core.hold.second_mode_decay_bound): the hold LQR keeps the tip within ~8 mm
 # of (X_c, Y_c) from t_d + 0.5 s, not 5 mm.
+# OUT OF THE MODEL'S RANGE: 1.0 N s bends beam 1 by ~38 % of l1 (2-3 GPa surface stress), past the
+# plant's deflection_limit (30 %): the plant stops the run at the range check with its message and the
+# launcher exits 6. To look at the (unphysical) run anyway: --set parameters.plant.deflection_limit=0.5.
 name: hard_collision
 duration: 3.0          # s, simulated
 dt: 0.001              # s, sample period (Delta t of section 6)

@@ -5,6 +5,10 @@
 # The paper gives no impulse s_10. 0.5 N s is the smallest round hit its r(k) > 1e-7 sees at
 # the first sample (r(1001) = 1.6-1.8e-7, before the hit <= 4e-8, 6 of 6 seeds). A 1.0 N s hit
 # (hard_collision.yaml) cannot be held within 5 mm by t_d + 0.5 s with 20 N m motors (design.md).
+# OUT OF THE MODEL'S RANGE, on purpose: the paper's r(k) needs this impulse, and it bends beam 1 by
+# ~19 % of l1 at ~1.0 GPa surface stress (yield 0.4 GPa, arm_params.yaml), far past the small-deflection
+# Euler-Bernoulli model of eqs. (1)-(2). The run reproduces Figs. 5-7; the launch summary warns about the
+# range (peaks in summary.json "range"). Physical hits: nis_collision (0.1 N s), obstacle_link1/2 (contact).
 name: paper_collision
 duration: 3.0          # s, simulated
 dt: 0.001              # s, sample period (Delta t of section 6)

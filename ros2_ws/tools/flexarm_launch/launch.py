@@ -57,6 +57,7 @@ def node_parameters(sc: Scenario, *, autostart: bool, min_subscribers: int) -> d
     d = sc.data
     col = d["collision"]
     det = d["detector"]
+    ob = d["obstacle"]
     plant: dict[str, Any] = {
         "mode": d["mode"],
         "dt": float(d["dt"]),
@@ -71,9 +72,15 @@ def node_parameters(sc: Scenario, *, autostart: bool, min_subscribers: int) -> d
         "collision_position": float(col["position"]) if col else 0.0,
         "collision_time": float(col["time"]) if col else 0.0,
         "collision_impulse": float(col["impulse"]) if col else 0.0,
+        # obstacle: a post of radius 0 is "none" for the plant node
+        "obstacle_x": float(ob["x"]) if ob else 0.0,
+        "obstacle_y": float(ob["y"]) if ob else 0.0,
+        "obstacle_radius": float(ob["radius"]) if ob else 0.0,
         "autostart": autostart,
         "min_subscribers": int(min_subscribers),
     }
+    if ob:
+        plant.update(obstacle_stiffness=float(ob["stiffness"]), obstacle_damping=float(ob["damping"]))
     ukf: dict[str, Any] = {
         "modes": int(d["modes"]),
         "dt": float(d["dt"]),
@@ -92,6 +99,7 @@ def node_parameters(sc: Scenario, *, autostart: bool, min_subscribers: int) -> d
         "move_time": float(d["trajectory"]["move_time"]),
         "initial_theta1": float(d["initial_state"]["theta1"]),
         "initial_theta2": float(d["initial_state"]["theta2"]),
+        "reaction": d["reaction"],
     }
     if d["mode"] == "lockstep":
         # In lockstep the whole graph waits for each node in turn; a wall-clock liveness
@@ -418,7 +426,8 @@ def run(args: argparse.Namespace) -> int:
         t_wall0 = time.monotonic()
         last_k = int(round(sc["duration"] / sc["dt"]))
         rc = 0
-        # 3. run until the plant exits (done) / the driver's data reach the end or stop
+        range_stop: str | None = None  # the plant's "out of range:" line if its range check ended the run
+        # 3. run until the plant exits (done, or stopped by its range check) / the driver's data end
         while True:
             mon.spin(0.05)
             progress.update(mon.sim_time)
@@ -426,9 +435,11 @@ def run(args: argparse.Namespace) -> int:
             if sim:
                 plant = next(c for c in group.children if c.name in ("plant", "composed"))
                 if plant in dead:
-                    code = plant.poll()
-                    if code != 0:
+                    outcome = plant_exit_outcome(plant.poll())
+                    if outcome == "crash":
                         return _died(plant)
+                    if outcome == "range":
+                        range_stop = range_stop_reason(plant.log_tail(400), plant.log_path)
                     break
             if [c for c in dead if c.name not in ("plant",)]:
                 return _died([c for c in dead if c.name != "plant"][0])
@@ -448,11 +459,16 @@ def run(args: argparse.Namespace) -> int:
         mon.spin(0.5)  # the last messages reach the recorder
         progress.update(mon.sim_time, final=True)
         codes = group.stop_all(order=["composed", "smc", "ukf", "plant", "recorder"])
+        if range_stop is not None:
+            codes.pop(plant.name, None)  # its code 4 is the range stop, reported below
         bad = {k: v for k, v in codes.items() if v not in (0, None)}
         if bad:
             print(f"flexarm launch: non-zero exit codes at shutdown: {bad}", file=sys.stderr)
             rc = 5
-        _summary(sc, record_dir, mon, wall, args)
+        if range_stop is not None:
+            print(f"flexarm launch: run stopped by the plant's range check: {range_stop}", file=sys.stderr)
+            rc = EXIT_RANGE_STOP
+        _summary(sc, record_dir, mon, wall, args, stopped_by_range_check=range_stop)
         return rc
     except KeyboardInterrupt:
         print("\nflexarm launch: interrupted, stopping nodes", file=sys.stderr)
@@ -472,6 +488,43 @@ def run(args: argparse.Namespace) -> int:
             shutil.rmtree(work, ignore_errors=True)
 
 
+#: Exit code of the plant node when its range check stopped the run (flexarm_sim.plant_node
+#: EXIT_OUT_OF_RANGE: the state was not finite or a beam passed its deflection limit).
+PLANT_EXIT_OUT_OF_RANGE = 4
+#: The launcher's exit code when the plant's range check ended the run (summary printed).
+EXIT_RANGE_STOP = 6
+#: The plant logs the reason of a range stop on one line starting with this.
+RANGE_MARKER = "out of range:"
+
+
+def plant_exit_outcome(code: int | None) -> str:
+    """What the plant's (or the composed process's) exit code means for the run.
+
+    ``"done"`` (0: the last sample), ``"range"`` (4: its range check stopped the run, which
+    ends like a finished one: the others are stopped, the bag closed, the summary printed),
+    ``"crash"`` (anything else).
+    """
+    if code == 0:
+        return "done"
+    if code == PLANT_EXIT_OUT_OF_RANGE:
+        return "range"
+    return "crash"
+
+
+def range_stop_reason(log_text: str, log_path: Any = None) -> str:
+    """The last ``out of range: ...`` text of the plant's log, from the marker on.
+
+    The log line carries the logger's prefix (``[ERROR] [t] [plant]: out of range: ...``);
+    without such a line, say where the log is.
+    """
+    for line in reversed(log_text.splitlines()):
+        i = line.find(RANGE_MARKER)
+        if i >= 0:
+            return line[i:].strip()
+    where = f" in {log_path}" if log_path is not None else ""
+    return f"{RANGE_MARKER} (exit code {PLANT_EXIT_OUT_OF_RANGE}; no '{RANGE_MARKER}' line{where})"
+
+
 def _died(child: Any) -> int:
     print(
         f"flexarm launch: node '{child.name}' (pid {child.pid}) exited with code {child.poll()}; "
@@ -481,8 +534,150 @@ def _died(child: Any) -> int:
     return 3
 
 
+def _mm(v: Any) -> str | None:
+    return f"{1e3 * v:.2f}" if isinstance(v, (int, float)) and math.isfinite(v) else None
+
+
+def _num(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def summary_lines(
+    summary: dict[str, Any],
+    *,
+    event: Any | None = None,
+    scheduled_impact_s: float | None = None,
+    mode: str = "lockstep",
+) -> list[str]:
+    """The lines ``flexarm launch`` prints about a run (only what ``summary`` has).
+
+    ``summary``: :func:`flexarm_tools.summary.summarize` of the bag ({} without one);
+    ``event``: the first CollisionEvent the launcher saw (None: none); ``scheduled_impact_s``:
+    the scenario's impulse time (the delay's reference when there is no bag).
+    """
+    lines: list[str] = []
+    impact = summary.get("impact") or None
+    if event is not None:
+        t_det = event.header.stamp.sec + event.header.stamp.nanosec * 1e-9
+        lines.append(
+            f"collision detected at t = {t_det:.3f} s by '{event.method}' "
+            f"(statistic {event.statistic:.3g} > threshold {event.threshold:.3g})"
+        )
+        delay = summary.get("detection_delay_s")
+        if impact is not None and _num(delay):
+            where = f"the ground-truth impact ({impact['kind']}) at t = {impact['time_s']:.3f} s"
+            if delay >= 0:
+                lines.append(f"detection delay: {1e3 * delay:.1f} ms after {where}")
+            else:
+                lines.append(f"warning: the collision event came {-1e3 * delay:.1f} ms before {where}")
+        elif scheduled_impact_s is not None:
+            lines.append(
+                f"detection delay: {1e3 * (t_det - scheduled_impact_s):.1f} ms after the impact at "
+                f"{scheduled_impact_s} s"
+            )
+    elif impact is not None:
+        lines.append(f"no collision detected (ground-truth {impact['kind']} at t = {impact['time_s']:.3f} s)")
+    elif scheduled_impact_s is not None:
+        lines.append("no collision detected")
+    else:
+        lines.append("no collision event (none scheduled)")
+    contact = summary.get("contact") or None
+    if contact is not None:
+        lines.append(
+            f"contact: t = {contact['first_time_s']:.3f} to {contact['last_time_s']:.3f} s "
+            f"({contact['samples']} samples), max force {contact['max_force_N']:.3g} N, "
+            + ("ended" if contact["ended"] else "still in contact at the end")
+        )
+    tracking = summary.get("tracking") or {}
+    end = tracking.get("end_time_s")
+    for v, label in (
+        (tracking.get("rms_m"), "tracking RMS" + (f" (up to t = {end:.3f} s)" if end is not None else "")),
+        (tracking.get("max_m"), "tracking max"),
+    ):
+        if _mm(v) is not None:
+            lines.append(f"{label}: {_mm(v)} mm")
+    hold = summary.get("hold") or {}
+    since = f" (from t = {hold['from_time_s']:.3f} s)" if _num(hold.get("from_time_s")) else ""
+    main_ref = "ground-truth impact point" if hold.get("reference_point") == "ground_truth_impact" else None
+    for ref, max_key, end_key in (
+        (main_ref, "max_error_m", "final_error_m"),
+        ("the controller's hold point", "hold_point_max_error_m", "hold_point_final_error_m"),
+    ):
+        if ref and _mm(hold.get(max_key)) is not None:
+            end_mm = _mm(hold.get(end_key))
+            end_text = f", end {end_mm} mm" if end_mm is not None else ""
+            lines.append(f"hold error vs {ref}: max {_mm(hold[max_key])} mm{end_text}{since}")
+    if _mm(hold.get("hold_point_offset_m")) is not None:
+        lines.append(f"hold point offset from the true impact point: {_mm(hold['hold_point_offset_m'])} mm")
+    exc = summary.get("excursion") or {}
+    parts = [
+        f"{_mm(exc.get(k))} mm from the {name}"
+        for k, name in (("max_from_impact_m", "true impact point"), ("max_from_hold_point_m", "hold point"))
+        if _mm(exc.get(k)) is not None
+    ]
+    if parts:
+        lines.append("excursion after detection: max " + ", ".join(parts))
+    rng = summary.get("range") or None
+    if rng is not None:
+        d = [f"beam {i} {100 * v:.1f} %" for i, v in enumerate(rng["deflection_ratio_peak"], 1) if _num(v)]
+        s = [f"beam {i} {v / 1e6:.1f} MPa" for i, v in enumerate(rng["bending_stress_peak_Pa"], 1) if _num(v)]
+        ys = rng.get("yield_stress_Pa")
+        text = []
+        if d:
+            text.append("deflection peak: " + ", ".join(d))
+        if s:
+            text.append("stress peak: " + ", ".join(s) + (f" (yield {ys / 1e6:.0f} MPa)" if _num(ys) else ""))
+        if text:
+            lines.append("; ".join(text))
+        lines.extend(f"warning: {w}" for w in rng.get("warnings") or [])
+    ctl = summary.get("controller") or None
+    if ctl is not None:
+        modes = ctl.get("modes") or []
+        seq = " -> ".join(f"{m['mode']} ({m['time_s']:.3f} s)" for m in modes[:6])
+        if len(modes) > 6:
+            seq += f" -> ... ({len(modes) - 6} more)"
+        head = f"controller: reaction {ctl['reaction']}" if ctl.get("reaction") else "controller"
+        lines.append(f"{head}; modes {seq}" if seq else head)
+        if ctl.get("stopped_time_s") is not None:
+            lines.append(
+                f"warning: controller entered STOPPED at t = {ctl['stopped_time_s']:.3f} s: "
+                f"{ctl.get('stop_reason') or '(no reason given)'}"
+            )
+    reach = exc.get("reach_m")
+    if exc.get("ended_outside_reach"):
+        lines.append(
+            f"warning: the tool ended outside the arm's reach: {exc['final_from_base_m']:.3f} m from the "
+            f"base > L1 + L2 = {reach:.3f} m"
+        )
+    elif exc.get("outside_reach"):
+        lines.append(
+            f"warning: the tool went outside the arm's reach: up to {exc['max_from_base_m']:.3f} m from the "
+            f"base > L1 + L2 = {reach:.3f} m"
+        )
+    pc = summary.get("plant_commands") or {}
+    if mode == "realtime" and pc.get("intervals"):
+        share = pc["missing"] / pc["intervals"]
+        lines.append(
+            f"realtime: {pc['missing']} of {pc['intervals']} intervals began without their command "
+            f"({100 * share:.1f} %), {pc['late']} commands late"
+        )
+        if share > 0.01:
+            lines.append(
+                "warning: the loop was not closed in real time on this machine (the plant held stale "
+                "torques): the results above are not those of the designed 1 kHz loop; use lockstep "
+                "(README: Graph speed)"
+            )
+    return lines
+
+
 def _summary(
-    sc: Scenario, record_dir: Path | None, mon: GraphMonitor, wall: float, args: argparse.Namespace
+    sc: Scenario,
+    record_dir: Path | None,
+    mon: GraphMonitor,
+    wall: float,
+    args: argparse.Namespace,
+    *,
+    stopped_by_range_check: str | None = None,
 ) -> None:
     lines = [
         f"simulated {mon.sim_time:.3f} s in {wall:.2f} s wall (real-time factor {mon.sim_time / wall:.2f})"
@@ -495,49 +690,18 @@ def _summary(
             from flexarm_tools.plot import summarize
 
             summary = summarize(record_dir)
+            if stopped_by_range_check is not None:
+                summary["stopped_by_range_check"] = stopped_by_range_check
             (record_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
         except Exception as exc:  # the run itself succeeded; say why the summary is missing
             lines.append(f"(no summary: {type(exc).__name__}: {exc})")
-    if mon.collisions:
-        ev = mon.collisions[0]
-        t_det = ev.header.stamp.sec + ev.header.stamp.nanosec * 1e-9
-        lines.append(
-            f"collision detected at t = {t_det:.3f} s by '{ev.method}' "
-            f"(statistic {ev.statistic:.3g} > threshold {ev.threshold:.3g})"
-        )
-        col = sc["collision"]
-        if col is not None:
-            lines.append(
-                f"detection delay: {1e3 * (t_det - col['time']):.1f} ms after the impact at {col['time']} s"
-            )
-    elif sc["collision"] is not None:
-        lines.append("no collision detected")
-    else:
-        lines.append("no collision event (none scheduled)")
-    tracking = summary.get("tracking") or {}
-    hold = summary.get("hold") or {}
-    end = tracking.get("end_time_s")
-    for v, label in (
-        (tracking.get("rms_m"), "tracking RMS" + (f" (up to t = {end:.3f} s)" if end is not None else "")),
-        (tracking.get("max_m"), "tracking max"),
-        (hold.get("max_error_m"), f"hold error max (from t = {hold.get('from_time_s', math.nan):.3f} s)"),
-        (hold.get("final_error_m"), "hold error at the end"),
-    ):
-        if isinstance(v, (int, float)) and math.isfinite(v):
-            lines.append(f"{label}: {1e3 * v:.2f} mm")
-    pc = summary.get("plant_commands") or {}
-    if sc["mode"] == "realtime" and pc.get("intervals"):
-        share = pc["missing"] / pc["intervals"]
-        lines.append(
-            f"realtime: {pc['missing']} of {pc['intervals']} intervals began without their command "
-            f"({100 * share:.1f} %), {pc['late']} commands late"
-        )
-        if share > 0.01:
-            lines.append(
-                "warning: the loop was not closed in real time on this machine (the plant held stale "
-                "torques): the results above are not those of the designed 1 kHz loop; use lockstep "
-                "(README: Graph speed)"
-            )
+    col = sc["collision"]
+    lines += summary_lines(
+        summary,
+        event=mon.collisions[0] if mon.collisions else None,
+        scheduled_impact_s=None if col is None else float(col["time"]),
+        mode=sc["mode"],
+    )
     if record_dir is not None:
         lines.append(f"bag: {record_dir}")
     else:

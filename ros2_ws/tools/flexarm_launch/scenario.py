@@ -35,12 +35,31 @@ DEFAULTS: dict[str, Any] = {
     "initial_state": {"theta1": 0.60, "theta2": -0.72},
     "trajectory": {"D": 0.5, "move_time": 2.0},
     "collision": None,
+    "obstacle": None,
+    "reaction": "suspend",
     "detector": {"method": "paper", "threshold": 1.0e-7, "false_alarm_probability": 1.0 / 3.6e6},
     "noise": {"process": True, "observation": True},
     "parameters": {"plant": {}, "ukf": {}, "smc": {}, "recorder": {}},
 }
 COLLISION_KEYS = {"link": 1, "position": 0.15, "time": 1.0, "impulse": 1.0}
 MODES = ("lockstep", "realtime")
+#: Collision reactions of the smc node (its ``reaction`` parameter).
+REACTIONS = ("suspend", "retract", "compliant")
+#: Keys of ``obstacle``: a fixed round post (flexarm_sim.core.contact.Obstacle); x, y are required,
+#: stiffness and damping default to the core's (filled in by ``obstacle_defaults``).
+OBSTACLE_KEYS = ("x", "y", "radius", "stiffness", "damping")
+
+
+def obstacle_defaults() -> dict[str, Any]:
+    """Defaults of ``obstacle``: x, y required (None), radius 10 mm, the core's contact law."""
+    import dataclasses
+
+    from flexarm_sim.core.contact import Obstacle
+
+    law = {f.name: f.default for f in dataclasses.fields(Obstacle)}
+    return {"x": None, "y": None, "radius": 0.01, "stiffness": law["stiffness"], "damping": law["damping"]}
+
+
 METHODS = ("paper", "nis")
 
 
@@ -73,6 +92,13 @@ def _merge(base: dict[str, Any], over: dict[str, Any], path: str = "") -> dict[s
                 out[key] = _merge(COLLISION_KEYS, value, dotted + ".")
             else:
                 raise ScenarioError(f"{dotted}: must be a mapping {{link, position, time, impulse}} or null")
+        elif key == "obstacle":
+            if value is None:
+                out[key] = None
+            elif isinstance(value, dict):
+                out[key] = _merge(obstacle_defaults(), value, dotted + ".")
+            else:
+                raise ScenarioError(f"{dotted}: must be a mapping {{{', '.join(OBSTACLE_KEYS)}}} or null")
         elif key == "parameters":
             if not isinstance(value, dict):
                 raise ScenarioError(f"{dotted}: must be a mapping of node name -> parameters")
@@ -111,6 +137,8 @@ def apply_set(data: dict[str, Any], assignment: str) -> dict[str, Any]:
         if child is None:
             if part == "collision":
                 child = dict(COLLISION_KEYS)
+            elif part == "obstacle":
+                child = {}
             else:
                 child = {}
             node[part] = child
@@ -199,6 +227,22 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
                 f"collision.time: {t_c} s is after the end of the run (duration {duration} s)"
             )
         _num(d, "collision.impulse", c["impulse"])
+    ob = d["obstacle"]
+    if ob is not None:
+        for k in ("x", "y"):
+            if ob[k] is None:
+                raise ScenarioError(f"obstacle.{k}: the post's centre is required (m, base frame)")
+            _num(d, f"obstacle.{k}", ob[k])
+        _num(d, "obstacle.radius", ob["radius"], positive=True)
+        _num(d, "obstacle.stiffness", ob["stiffness"], positive=True)
+        _num(d, "obstacle.damping", ob["damping"], minimum=0.0)
+        if math.hypot(ob["x"], ob["y"]) - ob["radius"] > L1 + L2:
+            raise ScenarioError(
+                f"obstacle: the post at ({ob['x']}, {ob['y']}) m is out of the arm's reach "
+                f"L1 + L2 = {L1 + L2:.3f} m"
+            )
+    if d["reaction"] not in REACTIONS:
+        raise ScenarioError(f"reaction: must be one of {', '.join(REACTIONS)}, got {d['reaction']!r}")
     det = d["detector"]
     if det["method"] not in METHODS:
         raise ScenarioError(f"detector.method: must be one of {', '.join(METHODS)}, got {det['method']!r}")

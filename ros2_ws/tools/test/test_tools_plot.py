@@ -64,13 +64,35 @@ def test_plot_bag_writes_figures_and_summary(sim_bag: Path, run, tmp_path: Path)
     assert s["ground_truth_collision_time_s"] == pytest.approx(1.0)
     assert s["detection_delay_s"] == pytest.approx(0.003)
 
+    # the ground-truth impact: the designed tip at k_impact is the hold point + a 10 mm wobble
+    true_tip = run.gt_tip[run.k_impact]
+    assert s["impact"] == {
+        "time_s": pytest.approx(1.0),
+        "kind": "impulse",
+        "tip_m": pytest.approx(list(true_tip)),
+        "contact_force_N": 0.0,
+    }
+    assert s["contact"] is None
+
     hold = s["hold"]
     assert hold["hold_position_m"] == pytest.approx(list(run.hold))
     after = t >= 1.003 + 0.5 - 1e-12
-    dist = np.hypot(*(run.gt_tip[after] - run.hold).T)
+    dist = np.hypot(*(run.gt_tip[after] - true_tip).T)
+    dist_hp = np.hypot(*(run.gt_tip[after] - run.hold).T)
     assert hold["samples"] == int(after.sum())
+    assert hold["reference_point"] == "ground_truth_impact"
     assert hold["max_error_m"] == pytest.approx(dist.max(), rel=1e-9)
     assert hold["final_error_m"] == pytest.approx(dist[-1], rel=1e-9)
+    assert hold["hold_point_max_error_m"] == pytest.approx(dist_hp.max(), rel=1e-9)
+    assert hold["hold_point_final_error_m"] == pytest.approx(dist_hp[-1], rel=1e-9)
+    assert hold["hold_point_offset_m"] == pytest.approx(0.01, rel=1e-9)
+
+    # the bag's ArmState has the range fields (all 0 here), its ControllerStatus no reaction
+    assert s["range"]["deflection_ratio_peak"] == [0.0, 0.0] and s["range"]["warnings"] == []
+    assert s["controller"]["reaction"] is None and s["controller"]["stopped_time_s"] is None
+    assert [m["mode"] for m in s["controller"]["modes"]] == ["TRACKING", "SUSPENDED"]
+    assert s["controller"]["modes"][1]["time_s"] == pytest.approx(1.003)
+    json.dumps(s, allow_nan=False)  # strict JSON: no NaN anywhere
 
     assert s["peak_torque_Nm"] == pytest.approx(np.abs(run.torque).max(axis=0).tolist())
     assert s["peak_torque_source"] == "torque_command"
@@ -121,3 +143,42 @@ def test_empty_run_still_plots(tmp_path: Path) -> None:
     assert s["samples"] == 0 and s["tracking"]["rms_m"] is None and s["peak_torque_Nm"] is None
     for key in ("fig5", "fig6", "fig7"):
         _png_size(paths[key])
+
+
+def test_figure7_marks_true_collision_detection_and_suspend_points(tmp_path: Path) -> None:
+    """The true tip at the impact (red x), the tip at detection and the hold point, all in the zoom."""
+    n = 200
+    t_ns = np.arange(n, dtype=np.int64) * 1_000_000
+    tip = np.stack([0.3 + 1e-4 * np.arange(n), np.full(n, 0.2)], axis=1)
+    hold = np.full((n, 2), np.nan)
+    hold[103:] = [0.312, 0.195]  # deliberately off the true impact point (0.31, 0.2)
+    run = plot.RunData(
+        start_ns=0,
+        end_ns=int(t_ns[-1]),
+        gt_t=t_ns,
+        gt_tip=tip,
+        gt_collision=np.arange(n) == 100,
+        gt_contact=np.zeros(n),
+        events=[plot.CollisionEventData(int(t_ns[103]), "paper", 1e-5, 1e-7, 1)],
+        status_t=t_ns,
+        status_mode=["TRACKING"] * 103 + ["SUSPENDED"] * (n - 103),
+        status_hold=hold,
+    )
+    fig = plot._figure7(run, plot.PAPER_D)
+    ax = fig.axes[0]
+    by_label = {ln.get_label(): ln for ln in ax.get_lines()}
+    true_pt = by_label["collision point (ground truth)"]
+    assert (true_pt.get_marker(), true_pt.get_color()) == ("x", "r")
+    assert np.allclose(np.ravel(true_pt.get_xydata()), [0.31, 0.2])
+    det = by_label["tip at detection (ground_truth)"]
+    assert np.allclose(np.ravel(det.get_xydata()), tip[103]) and det.get_marker() != "x"
+    sus = by_label["suspend point (hold_position)"]
+    assert np.allclose(np.ravel(sus.get_xydata()), [0.312, 0.195]) and sus.get_marker() == "o"
+    _, labels = ax.get_legend_handles_labels()
+    assert {"collision point (ground truth)", "suspend point (hold_position)"} <= set(labels)
+    assert "true impulse at t = 0.100 s" in ax.get_title() and "detected at t = 0.103 s" in ax.get_title()
+    (inset,) = ax.child_axes
+    (x0, x1), (y0, y1) = inset.get_xlim(), inset.get_ylim()
+    for x, y in ([0.31, 0.2], tip[103], [0.312, 0.195]):
+        assert x0 < x < x1 and y0 < y < y1
+    _png_size(plot.figure7(run, tmp_path / "fig7.png"))
