@@ -529,3 +529,85 @@ def test_realtime_holds_the_newest_command(spawn: Any, graph: Any) -> None:
     assert (K - 1) - missing - lost <= on_time <= (K - 1) - missing, (on_time, missing, lost)
     assert late <= missing < K - 1, out
     print(out.strip().splitlines()[-1])
+
+
+# --- issue #10: range figures, the range stop, the obstacle contact -------------------------
+
+
+@pytest.mark.ros
+def test_huge_impulse_stops_the_run_at_the_range_check(spawn: Any, graph: Any) -> None:
+    """2 N s on link 2 bends beam 2 far past 30 %: the sample is published, then exit 4 with the reason."""
+    ns = unique_ns()
+    g = graph(ns, answer=lambda k: [[0.0, 0.0]])
+    child = spawn(
+        plant_argv(
+            ns,
+            duration=0.5,
+            collision_link=2,
+            collision_position=0.2,
+            collision_time=0.05,
+            collision_impulse=2.0,
+            process_noise=False,
+            observation_noise=False,
+        )
+    )
+    rc = wait_exit(child, 60.0)
+    out = child.output()
+    assert rc == plant_node.EXIT_OUT_OF_RANGE, out
+    assert "out of range: beam 2 deflection" in out and "deflection_limit 30 %" in out, out
+    assert "Traceback" not in out
+    g.drain(len(g.truth) + 1, timeout=2.0)
+    last = g.truth[-1]
+    k_last = last.header.stamp.sec * 1000 + last.header.stamp.nanosec // 1_000_000
+    assert 50 < k_last < 500, k_last  # stopped soon after the hit, long before the end
+    assert last.deflection_ratio[1] > 0.30
+    before = [m for m in g.truth if m.header.stamp.nanosec < 50_000_000 and m.header.stamp.sec == 0]
+    assert before and all(max(m.deflection_ratio) == 0.0 and max(m.bending_stress) == 0.0 for m in before)
+    assert all(m.contact_force == 0.0 for m in g.truth)
+    # stress follows the deflection: past yield well before 30 % deflection of the thin beam 2
+    assert last.bending_stress[1] > 4.0e8
+
+
+@pytest.mark.ros
+def test_obstacle_contact_force_is_published(spawn: Any, graph: Any) -> None:
+    """A post 1.5 mm ahead of beam 1: a constant tau1 turns link 1 into it; ground_truth shows the force."""
+    theta1 = 0.6
+    ahead = theta1 + 0.08  # 0.15 m * sin(0.08) = 12 mm from the beam's axis: 1.5 mm gap at r_eff = 10.5 mm
+    ns = unique_ns()
+    g = graph(ns, answer=lambda k: [[0.3, 0.0]])
+    child = spawn(
+        plant_argv(
+            ns,
+            duration=0.4,
+            obstacle_x=0.15 * math.cos(ahead),
+            obstacle_y=0.15 * math.sin(ahead),
+            obstacle_radius=0.01,
+            process_noise=False,
+            observation_noise=False,
+        )
+    )
+    rc = wait_exit(child, 60.0)
+    assert rc == 0, child.output()
+    g.drain(401)
+    force = np.array([m.contact_force for m in g.truth])
+    flags = np.array([m.collision_applied for m in g.truth])
+    assert len(force) == 401
+    touched = np.flatnonzero(force > 0.0)
+    assert len(touched) and touched[0] > 10, touched[:3]  # not at the start: the gap closes first
+    assert force.max() > 0.5  # the torque presses the beam on the post
+    assert np.all(flags[touched[1:]])  # every contact sample is flagged (the step ending there acted)
+    assert force[0] == 0.0
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "needle"),
+    [("obstacle_radius", -0.01, "obstacle_radius"), ("deflection_limit", 1.5, "deflection_limit")],
+)
+def test_bad_obstacle_and_range_parameters_name_the_key(key: str, value: float, needle: str) -> None:
+    with pytest.raises(plant_node.ConfigError, match=needle):
+        plant_node.check_config({key: value})
+
+
+def test_bad_obstacle_law_names_the_key() -> None:
+    with pytest.raises(plant_node.ConfigError, match="obstacle_stiffness"):
+        plant_node.check_config({"obstacle_radius": 0.01, "obstacle_stiffness": -1.0})
