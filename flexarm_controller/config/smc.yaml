@@ -97,3 +97,46 @@
     min_replan_time: 0.5   # s, shortest duration of a re-planned segment after resume
     watchdog_timeout: 0.02 # s of wall time without a valid estimate before the safe state (zero torque)
     collision_sync_timeout: 0.005  # s of wall time an estimate whose detector just fired waits for its collision event
+    # --- collision reaction (beyond the paper; core/reaction.py) ---
+    # What a collision event does (suspend_on_collision: false still ignores it; a set_suspend request
+    # always holds the last tip): "suspend" = eq. (55), hold the hold point with suspend_law;
+    # "retract" = back the tool off along the interrupted path by retract_distance (from the path point
+    # nearest the hold point; along the line for eq. 56), quintic move in retract_time, then hold there
+    # with suspend_law (a reflex that releases a sustained contact, Haddadin et al. 2017);
+    # "compliant" = joint damping only, tau1 = -d1 dtheta1, tau2 = -d2 (dtheta2 - dtheta1) (eqs. 3-4:
+    # motor 2 damps the relative rate, so the power is <= 0), vector scaled at torque_limit.
+    # suspend_brake_time applies to suspend only. Hold point (all reactions, core/hold_point.py): the tip
+    # of the last estimate before the impact's onset (CollisionEvent estimated_time), predicted to the
+    # onset by one RK4 step, not the firing sample's estimate (measured, UKF in the loop: 0.1-0.2 mm
+    # from the true tip at the impact instead of 10.8 mm on paper_collision and 49 mm for 0.5 N s on link 2).
+    reaction: "suspend"
+    # 30 mm: well clear of a contact's penetration and of the hold error (< 5 mm), small enough to stay
+    # inside the envelope. 0.2 s: measured on the obstacle scenarios (plant contact, UKF in the loop),
+    # the contact force is 0 from 33-72 ms after the detection on (< 100 ms) with 0.1 s and with 0.2 s
+    # alike, but reversing in 0.1 s whips beam 1 to 16-30 % of l1 (0.2 s: 10-14 %, link 2 3.7 % vs 9 %);
+    # peak reference acceleration 5.77 d / T^2 = 4.3 m/s^2.
+    retract_distance: 0.03     # m of path behind the hold point (< envelope_radius)
+    retract_time: 0.2          # s, duration of the quintic retract move (< divergence_time)
+    # (d1, d2) N m s/rad of the compliant reaction (>= 0). The arm may be moving at 0.66 m/s when hit:
+    # with (2, 0.5) it coasts 75-105 mm and stops inside the envelope (measured; (1, 0.2): 130-170 mm,
+    # the divergence rule stops it); time constants J/d ~ 45 ms (joint 1), 80 ms (joint 2).
+    compliant_damping: [2.0, 0.5]
+    # --- safety envelope after a suspension (any reaction or a request; core/safety.py) ---
+    # The first rule that fires switches to the latched damped stop (mode STOPPED: joint damping with
+    # stop_damping, a resume or suspend request is refused; the node logs the reason once at error
+    # level). .inf switches a rule off. Measured on the held cases (hold LQR, UKF in the loop): the
+    # impact's transient peaks 90-140 ms after the hit at <= 102 mm (0.5 N s on link 1), the command
+    # saturates for <= 26 ms at a time, NIS stays above 36 for <= 36 ms.
+    envelope_radius: 0.15      # m: (a) estimated tool point this far from the hold point
+    divergence_time: 0.3       # s: (b) window of the impact's own transient after the suspension ...
+    divergence_margin: 0.01    # m: ... fires when a later excursion exceeds that window's maximum by this
+    saturation_time: 0.1       # s: (c) torque at the limit on every sample for longer than this
+    # (d) is for an estimator that has lost the arm, not for the collision itself: while a contact
+    # lasts the NIS of the collision-free filter is expected above the detection threshold (36.1), so
+    # the bound is far above it (measured: a filter that lost track runs to 1e4-1e5 within 50 ms).
+    nis_bound: 1.0e+4          # -: (d) NIS of the estimate above this ...
+    nis_time: 0.1              # s: ... on every sample for longer than this (or the estimate not finite)
+    # (d1, d2) N m s/rad of the damped stop (> 0), vector scaled at torque_limit: time constants
+    # J/d ~ 20 ms (joint 1, ~0.1 kg m^2 about O1) and ~40 ms (joint 2, ~0.04 kg m^2 about O2); measured on
+    # the link-2 0.5 N s hit: the tool ends 0.22 m from the hit inside the reach (2, 0.4): 0.26 m).
+    stop_damping: [5.0, 1.0]

@@ -6,7 +6,11 @@ Adapter only: the per-sample computation is ``flexarm_controller.core.TipControl
 
 * on ``state_estimate(k)``: f(k) by eq. (53), published as ``torque_command``
   stamped with the estimate's t_k, plus ``reference`` and ``controller_status``;
-* on ``collision``: suspend at the tip estimated at the detection sample (eqs. 54-55);
+* on ``collision``: the collision reaction (``reaction``: suspend / retract / compliant) at the
+  hold point of eq. (54): the tip of the last estimate before the event's ``estimated_time``
+  (core/hold_point.py);
+* after a suspension the safety monitor (core/safety.py) may latch the damped stop, mode
+  STOPPED, logged once at error level with its reason (``stop_reason``, ``safety_stops``);
 * service ``set_suspend``: suspend / resume; a request that does not apply answers
   ``success = false`` with the reason;
 * watchdog (wall clock, a liveness check): after ``watchdog_timeout`` s without a
@@ -115,6 +119,7 @@ class SmcNode(Node):
         self._safe_ns: int | None = None  # stamp of the last zero-torque watchdog command
         self._last_sigma = math.nan
         self._prev_fired = False
+        self._stop_logged = False
         self._events_k: set[int] = set()  # sample indices of collision events received
         self._deferred: StateEstimate | None = None
         self._sync_timer = None
@@ -154,6 +159,9 @@ class SmcNode(Node):
         msg = self._status
         msg.header.stamp = stamp
         msg.mode = self.ctrl.mode.value
+        msg.reaction = self.cfg.reaction
+        msg.stop_reason = self.ctrl.stop_reason
+        msg.safety_stops = self.ctrl.safety_stops
         msg.watchdog_active = self.watchdog_active
         hp = self.ctrl.hold_position
         if hp is not self._hold_point[0]:  # the hold point changes on suspend only
@@ -187,6 +195,10 @@ class SmcNode(Node):
         v = finite_vector(msg.state, self.n)
         if v is None:
             self._reject(f"state must be {self.n} finite values, got {len(msg.state)}")
+            if len(msg.state) == self.n and self.ctrl.mode is not Mode.TRACKING:
+                # after a detection an inconsistent estimate is a safety rule (d): the core
+                # latches the damped stop and commands zero torque for this sample
+                self._process(msg, t_ns, np.asarray(msg.state, dtype=float))
             return
         k = int(round(t_ns / self.dt_ns))
         rising = bool(msg.detector_fired) and not self._prev_fired
@@ -213,17 +225,22 @@ class SmcNode(Node):
         msg, self._deferred = self._deferred, None
         if msg is not None:
             t_ns = stamp_to_ns(msg.header.stamp)
-            self._process(msg, t_ns, finite_vector(msg.state, self.n))
+            v = finite_vector(msg.state, self.n)
+            self._process(msg, t_ns, v if v is not None else np.asarray(msg.state, dtype=float))
 
     def _process(self, msg: StateEstimate, t_ns: int, v: np.ndarray) -> None:
         self._prev_fired = bool(msg.detector_fired)
         mode_before = self.ctrl.mode
-        out = self.ctrl.step(t_ns * 1e-9, v)
+        out = self.ctrl.step(t_ns * 1e-9, v, nis=float(msg.nis))
         self._last_ns = t_ns
         self._last_wall = time.monotonic()
         self._safe_ns = None
         self._last_sigma = out.sigma_norm
-        if out.mode is not mode_before and self.ctrl.last_message:
+        if out.mode is Mode.STOPPED:
+            if not self._stop_logged:
+                self._stop_logged = True
+                self.get_logger().error(f"safety stop at t = {t_ns * 1e-9:.3f} s: {self.ctrl.last_message}")
+        elif out.mode is not mode_before and self.ctrl.last_message:
             self.get_logger().warning(self.ctrl.last_message)
         if self.watchdog_active:
             self.watchdog_active = False
@@ -246,7 +263,9 @@ class SmcNode(Node):
         t_ns = stamp_to_ns(msg.header.stamp)
         k = int(round(t_ns / self.dt_ns))
         self._events_k.add(k)
-        ok, text = self.ctrl.notify_collision(t_ns * 1e-9)
+        on_ns = stamp_to_ns(msg.estimated_time)
+        t_onset = on_ns * 1e-9 if 0 < on_ns < t_ns else None  # unset (0) or not earlier: unknown
+        ok, text = self.ctrl.notify_collision(t_ns * 1e-9, t_onset)
         text = f"collision event at t = {t_ns * 1e-9:.3f} s (link {msg.link}, {msg.method}): {text}"
         # one severity per call site (rclpy refuses to change it between calls)
         if ok:
@@ -260,7 +279,7 @@ class SmcNode(Node):
         ok, text = self.ctrl.set_suspend(bool(request.suspend))
         response.success = bool(ok)
         response.message = text
-        hp = self.ctrl.hold_position if self.ctrl.mode is Mode.SUSPENDED else None
+        hp = self.ctrl.hold_position if self.ctrl.mode is not Mode.TRACKING else None
         hp = NAN_POINT if hp is None else (float(hp[0]), float(hp[1]))
         response.hold_position = Point(x=hp[0], y=hp[1], z=0.0)
         if ok:

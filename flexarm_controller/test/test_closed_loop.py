@@ -26,6 +26,8 @@ model_mod = pytest.importorskip("flexarm_sim.core.model")
 params_mod = pytest.importorskip("flexarm_sim.core.params")
 
 THETA0 = (0.60, -0.72)  # section 6.1
+#: every rule of the safety monitor switched off (core/safety.py: an infinite threshold)
+SAFETY_OFF = {key: math.inf for key in ("envelope_radius", "divergence_time", "saturation_time", "nis_bound")}
 IMPULSE = 0.1  # N s, issue #5 / nis_collision scenario
 DURATION = 3.0
 
@@ -83,7 +85,9 @@ def closed_loop(model, ctrl, *, events=(), detect_k=None, ukf=None, monitor=None
             plant.step(out.f)
             f_prev = out.f
     err = np.linalg.norm(tip - ref, axis=1)
-    return dict(tip=tip, ref=ref, f=f, mode=mode, err=err, est_tip=np.array(est_tip), detections=detections)
+    return dict(
+        tip=tip, ref=ref, f=f, mode=mode, err=err, est_tip=np.array(est_tip), detections=detections, ctrl=ctrl
+    )
 
 
 def summary(run) -> str:
@@ -178,7 +182,7 @@ def collision_runs(model):
                 run = closed_loop(model, ctrl, events=[imp], detect_k=1000 + int(name[4:]))
             assert run["detections"], f"{name}: no detection"
             run["k_det"] = run["detections"][0]
-            hold = run["est_tip"][run["k_det"]]
+            hold = run["ctrl"].hold_position
             run["hold"] = hold
             run["dist"] = np.linalg.norm(run["tip"] - hold, axis=1)
             k0 = run["k_det"] + round(0.5 / model.dt)
@@ -204,7 +208,10 @@ def test_suspend_freezes_the_reference_at_the_detected_tip(collision_runs, model
         assert 1001 <= k_det <= 1005, k_det
     else:
         assert run["detections"] == [k_det]
-    # eq. (54)-(55): from the detection sample on, the reference is the tip estimated then
+    # eq. (54)-(55) with the hold-point rule of core/hold_point.py (the onset is not reported
+    # here): the tip of the last estimate before the firing sample, not the firing sample's
+    np.testing.assert_allclose(run["hold"], run["est_tip"][k_det - 1], atol=1e-12)
+    # from the detection sample on, the reference is that point
     assert all(md is Mode.TRACKING for md in run["mode"][:k_det])
     assert all(md is Mode.SUSPENDED for md in run["mode"][k_det:])
     np.testing.assert_allclose(run["ref"][k_det:], np.broadcast_to(run["hold"], run["ref"][k_det:].shape))
@@ -268,6 +275,11 @@ def hard_hit_runs(model):
     paper_collision, 0.5 N s, and hard_collision, 1.0 N s), smaller ones the NIS test.
     ``law``: suspend_law ("lqr": tool-point hold LQR, "smc": law (53) on the suspend
     hyperplane); ``recovery=False`` switches the SMC's recovery hyperplane off.
+    These runs compare the suspend laws themselves, so the safety monitor (core/safety.py) is
+    off where it would end them in STOPPED: a 1 N s hit (beyond the model's range: beam 1 bent
+    by ~38 % of l1) takes the tool ~0.15 m from the hold point (envelope), and the SMC suspend
+    law stays at the torque limit for 0.6-1.8 s and its excursion grows again after 0.3 s
+    (saturation, divergence). The default configuration (hold LQR, 0.5 N s) runs with it on.
     """
     cache = {}
     ukf_mod = pytest.importorskip("flexarm_estimator.core.ukf")
@@ -277,6 +289,9 @@ def hard_hit_runs(model):
         key = (impulse, law, recovery, seed)
         if key not in cache:
             ov = {"suspend_law": law}
+            safety_on = abs(impulse) < 1.0 and law == "lqr"
+            if not safety_on:
+                ov.update(SAFETY_OFF)
             if not recovery:
                 ov["suspend_recovery_sigma"] = [0.0, 0.0]
             ctrl = TipController(model, load_config(overrides=ov))
@@ -287,7 +302,8 @@ def hard_hit_runs(model):
             run = closed_loop(model, ctrl, events=[imp], ukf=ukf, monitor=monitor, seed=seed)
             assert run["detections"], f"{impulse} N s: no detection"
             k_det = run["detections"][0]
-            dist = np.linalg.norm(run["tip"] - run["est_tip"][k_det], axis=1)
+            assert run["ctrl"].safety_stops == 0, run["ctrl"].stop_reason
+            dist = np.linalg.norm(run["tip"] - run["ctrl"].hold_position, axis=1)
             run["k_det"], run["dist"], run["recovery_samples"] = k_det, dist, ctrl.recovery_samples
             hold_max = float(dist[k_det + round(0.5 / model.dt) :].max())
             print(

@@ -20,6 +20,8 @@ pytestmark = pytest.mark.ros
 
 rclpy = pytest.importorskip("rclpy")
 from flexarm_controller.core.kinematics import TwoLinkKinematics  # noqa: E402
+from flexarm_sim.core.model import FlexArmModel  # noqa: E402
+from flexarm_sim.core.params import load_params  # noqa: E402
 from flexarm_sim.ros_common import DATA_QOS, sample_stamp  # noqa: E402
 from geometry_msgs.msg import PointStamped  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
@@ -122,14 +124,15 @@ class Probe:
         msg.detector_fired = fired
         self.pub_est.publish(msg)
 
-    def collision(self, k: int) -> None:
+    def collision(self, k: int, onset: int | None = None) -> None:
+        """Event fired at sample k; ``onset``: the estimated onset sample (None: unknown = the stamp)."""
         msg = CollisionEvent()
         msg.header.stamp = sample_stamp(k, DT_NS)
         msg.method = "paper"
         msg.link = 1
         msg.position = math.nan
         msg.impulse = math.nan
-        msg.estimated_time = msg.header.stamp
+        msg.estimated_time = sample_stamp(onset, DT_NS) if onset is not None else msg.header.stamp
         self.pub_col.publish(msg)
 
     def call(self, suspend: bool) -> SetSuspend.Response:
@@ -179,6 +182,7 @@ def running_smc(*ros_args: str, stop_signal=signal.SIGINT, ns: str = NS):
                 pass
         code = _stop(proc)  # escalates by pid if it did not stop
         out, err = proc.communicate()
+        proc.captured = (out, err)
     assert code == 0, f"smc exit {code} after {stop_signal!r}\n{out}\n{err}"
 
 
@@ -279,15 +283,22 @@ def test_collision_event_suspends_at_the_detection_sample(graph):
     for k in range(10):
         probe.estimate(k0 + k, rest_state(line_tip[k]))
     assert probe.spin_until(lambda: len(probe.refs) == 10 and len(probe.status) == 10)
-    # the event arrives after the estimate of its sample: hold = tip estimated at k0 + 7
-    probe.collision(k0 + 7)
+    # the event (fired at k0 + 7, estimated onset k0 + 5) arrives after the estimate of its sample:
+    # hold = tip of the last estimate before the onset (k0 + 4), predicted 1 ms to the onset by
+    # one RK4 step under the torque commanded then (core/hold_point.py)
+    probe.collision(k0 + 7, onset=k0 + 5)
     assert probe.spin_until(lambda: False, 0.2) is False  # let it arrive
     probe.estimate(k0 + 10, rest_state(line_tip[10]), fired=True)
     assert probe.spin_until(lambda: len(probe.refs) == 11 and len(probe.status) == 11)
-    np.testing.assert_allclose([probe.refs[-1].point.x, probe.refs[-1].point.y], line_tip[7], atol=1e-9)
+    model = FlexArmModel(load_params(), n_modes=2)
+    hold = model.tip_position(model.step(rest_state(line_tip[4]), np.asarray(probe.cmds[4].torque)))
+    assert stamp_k(probe.cmds[4]) == k0 + 4
+    np.testing.assert_allclose([probe.refs[-1].point.x, probe.refs[-1].point.y], hold, atol=1e-9)
     st = probe.status[-1]
-    assert st.mode == "SUSPENDED"
-    np.testing.assert_allclose([st.hold_position.x, st.hold_position.y], line_tip[7], atol=1e-9)
+    assert st.mode == "SUSPENDED" and st.reaction == "suspend"
+    assert st.stop_reason == "" and st.safety_stops == 0
+    np.testing.assert_allclose([st.hold_position.x, st.hold_position.y], hold, atol=1e-9)
+    assert np.linalg.norm(hold - line_tip[4]) < 1e-4  # at rest the prediction moves it by < 0.1 mm
 
 
 def test_detector_rising_edge_waits_for_its_event(graph):
@@ -298,10 +309,10 @@ def test_detector_rising_edge_waits_for_its_event(graph):
     assert probe.spin_until(lambda: len(probe.refs) == 5)
     tip5 = (0.499, 0.001)
     probe.estimate(k0 + 5, rest_state(tip5), fired=True)  # the event of this sample comes right after
-    probe.collision(k0 + 5)
+    probe.collision(k0 + 5)  # onset unknown: the hold point is the tip of k0 + 4, not the corrupted k0 + 5
     assert probe.spin_until(lambda: len(probe.refs) == 6 and len(probe.status) == 6)
     # the command of that sample already uses the suspend reference (the node waited for the event)
-    np.testing.assert_allclose([probe.refs[-1].point.x, probe.refs[-1].point.y], tip5, atol=1e-9)
+    np.testing.assert_allclose([probe.refs[-1].point.x, probe.refs[-1].point.y], (0.5, 0.0), atol=1e-9)
     assert probe.status[-1].mode == "SUSPENDED"
 
 
@@ -324,6 +335,38 @@ def test_watchdog_engages_and_recovers_and_sigterm_exits_zero():
         assert probe.spin_until(lambda: stamp_k(probe.status[-1]) == 100)
         assert not probe.status[-1].watchdog_active
         assert probe.status[-1].watchdog_trips == 1
+
+
+def test_safety_stop_is_published_latched_and_logged_once():
+    """Estimates that leave the envelope after a detection: STOPPED, reason, count, resume refused."""
+    with running_smc("-p", "watchdog_timeout:=5.0", ns="/flexarm_stop") as (proc, probe):
+        for k in range(5):
+            probe.estimate(k)
+        probe.collision(5)
+        probe.estimate(5, fired=True)
+        assert probe.spin_until(lambda: len(probe.status) == 6 and probe.status[-1].mode == "SUSPENDED")
+        far = rest_state((0.3, 0.3))  # 0.36 m from the hold point (0.5, 0): beyond envelope_radius
+        for k in range(6, 10):
+            probe.estimate(k, far)
+        assert probe.spin_until(lambda: len(probe.status) == 10 and len(probe.cmds) == 10)
+        st = probe.status[-1]
+        assert st.mode == "STOPPED" == ControllerStatus.MODE_STOPPED
+        assert "envelope" in st.stop_reason and st.safety_stops == 1 and st.reaction == "suspend"
+        limit = 20.0  # torque_limit of smc.yaml
+        assert all(np.all(np.abs(c.torque) <= limit + 1e-9) for c in probe.cmds)
+        res = probe.call(False)
+        assert not res.success and "stopped" in res.message
+        assert not probe.call(True).success
+        assert probe.status[-1].mode == "STOPPED"
+        bad = far.copy()
+        bad[0] = math.nan  # after a detection a non-finite estimate still gets a (zero) command
+        probe.estimate(10, bad)
+        assert probe.spin_until(lambda: len(probe.cmds) == 11 and len(probe.status) == 11)
+        assert stamp_k(probe.cmds[-1]) == 10
+        np.testing.assert_allclose(probe.cmds[-1].torque, 0.0)
+        assert probe.status[-1].rejected_estimates == 1 and probe.status[-1].mode == "STOPPED"
+    _out, err = proc.captured
+    assert err.count("safety stop at t =") == 1, err
 
 
 def test_bad_parameters_exit_nonzero_naming_the_key():

@@ -42,6 +42,16 @@
     event_covariance:             # added to P(k|k) when a collision event fires (beyond the paper; 0 = off):
       modal_velocity: 1.0e-2      # (m/s)^2   lets the filter re-estimate the rates after the impact's jump
       joint_rate: 1.0             # (rad/s)^2 within a few samples instead of hundreds of ms
+    # true: keep adding event_covariance every sample while the detector's statistic stays above its
+    # threshold after an event (a sustained contact is a persisting unmodelled input: the filter then
+    # follows the measurements, not its biased prediction, until the contact is released; beyond the paper)
+    reopen_while_detected: false
+    # the re-opening ends after this long without a sample above the threshold, and starts again while the
+    # collision lasts when the statistic passes reopen_factor x the threshold (a contact that keeps pushing).
+    # Measured, plant N = 6 with perturbed E and tip masses: re-opening until the detector re-arms keeps
+    # the rate estimates noisy for the whole hold, and the hold drifts off (core/estimator.py)
+    reopen_quiet_time: 0.02       # s
+    reopen_factor: 100.0          # -, >= 1
     isolation: true               # GLR fit of link, position, impulse on each event (beyond the paper; ~ms per event)
 
     # --- robustness ---

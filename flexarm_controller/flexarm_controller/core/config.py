@@ -14,6 +14,7 @@ import yaml
 from flexarm_sim.core.params import flatten_parameters
 
 from .design import LINEARIZATIONS
+from .reaction import REACTIONS
 from .supervisor import RESUME_FROM
 
 TRAJECTORY_KINDS = ("line", "point", "waypoints")
@@ -91,6 +92,17 @@ class ControllerConfig:
     hold_torque_weight: float
     watchdog_timeout: float
     collision_sync_timeout: float
+    reaction: str
+    retract_distance: float
+    retract_time: float
+    compliant_damping: tuple[float, float]
+    envelope_radius: float
+    divergence_time: float
+    divergence_margin: float
+    saturation_time: float
+    nis_bound: float
+    nis_time: float
+    stop_damping: tuple[float, float]
 
 
 def _num(values: Mapping[str, Any], key: str, *, positive: bool = False, nonneg: bool = False) -> float:
@@ -107,6 +119,16 @@ def _num(values: Mapping[str, Any], key: str, *, positive: bool = False, nonneg:
     if nonneg and v < 0.0:
         raise ConfigError(key, f"must be >= 0, got {v}")
     return v
+
+
+def _limit(values: Mapping[str, Any], key: str) -> float:
+    """A positive threshold; ``.inf`` (switches its rule off) allowed."""
+    if key not in values:
+        raise ConfigError(key, "missing")
+    v = values[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v) or v <= 0.0:
+        raise ConfigError(key, f"must be a number > 0 (.inf: off), got {v!r}")
+    return float(v)
 
 
 def _vec(
@@ -222,6 +244,7 @@ def validate(values: Mapping[str, Any]) -> ControllerConfig:
     }
     watchdog = _num(values, "watchdog_timeout", positive=True)
     sync = _num(values, "collision_sync_timeout", nonneg=True)
+    safety = _safety(values)
     return ControllerConfig(
         q=q,
         F=F,
@@ -252,7 +275,36 @@ def validate(values: Mapping[str, Any]) -> ControllerConfig:
         **hold_w,
         watchdog_timeout=watchdog,
         collision_sync_timeout=sync,
+        **safety,
     )
+
+
+def _safety(values: Mapping[str, Any]) -> dict[str, Any]:
+    """Collision reaction and safety-envelope keys (core/reaction.py, core/safety.py), validated."""
+    out: dict[str, Any] = {"reaction": _choice(values, "reaction", REACTIONS)}
+    for key in ("envelope_radius", "divergence_time", "saturation_time", "nis_bound", "nis_time"):
+        out[key] = _limit(values, key)
+    out["divergence_margin"] = _num(values, "divergence_margin", nonneg=True)
+    out["retract_distance"] = _num(values, "retract_distance", positive=True)
+    out["retract_time"] = _num(values, "retract_time", positive=True)
+    if out["retract_distance"] >= out["envelope_radius"]:
+        raise ConfigError(
+            "retract_distance",
+            f"must be < envelope_radius = {out['envelope_radius']} m (the retract would breach it)",
+        )
+    if out["retract_time"] >= out["divergence_time"]:
+        raise ConfigError(
+            "retract_time",
+            f"must be < divergence_time = {out['divergence_time']} s (the planned move counts as divergence)",
+        )
+    for key, lo in (("compliant_damping", "nonneg"), ("stop_damping", "positive")):
+        d = _vec(values, key, 2)
+        if any(x < 0.0 for x in d) or (lo == "positive" and any(x <= 0.0 for x in d)):
+            raise ConfigError(
+                key, f"needs two joint damping gains {'>=' if lo == 'nonneg' else '>'} 0 N m s/rad, got {d}"
+            )
+        out[key] = (d[0], d[1])
+    return out
 
 
 def load_config(

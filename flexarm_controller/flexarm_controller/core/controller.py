@@ -2,13 +2,15 @@
 # SPDX-License-Identifier: Apache-2.0
 """Tip controller of section 5: reference (56), IK (37-40), error state (41), SMC law (53), suspend (54-55).
 
-``TipController.step(t, v_hat)`` is the whole per-sample computation; the ROS
+``TipController.step(t, v_hat, nis)`` is the whole per-sample computation; the ROS
 node only moves messages. Time is the sample time t_k of the estimate (s).
+Beyond the paper: the hold point from the last estimate before the impact
+(core/hold_point.py), the reactions suspend / retract / compliant (core/reaction.py)
+and the safety envelope with its latched damped stop, mode STOPPED (core/safety.py).
 """
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
@@ -17,8 +19,11 @@ import numpy as np
 from .config import ConfigError, ControllerConfig
 from .design import SMCDesign, design_for_model, sampled_loop_radius
 from .hold import TipHoldLQR
+from .hold_point import EstimateHistory
 from .kinematics import JointReference, TwoLinkKinematics
-from .smc import SlidingModeLaw
+from .reaction import JointDamping, retract_reference
+from .safety import SafetyLimits, SafetyMonitor
+from .smc import LawOutput, SlidingModeLaw
 from .supervisor import Mode, SuspendSupervisor
 from .trajectory import FixedPoint, TipReference, Trajectory, WaypointTrajectory, straight_line
 
@@ -160,9 +165,22 @@ class TipController:
         self.recovery_samples = 0
         #: spectral radius of the linearised sampled loop (>= 1: the gains are too high for dt)
         self.sampled_radius = sampled_loop_radius(self.design, cfg.F, cfg.delta, self.dt)
-        self._tips: OrderedDict[int, np.ndarray] = OrderedDict()  # estimated tip by sample index
-        self._tip_history = 4096
-        self._pending_collision: int | None = None
+        self.history = EstimateHistory(model)  # v_hat(k|k) and f(k) by sample index (hold point)
+        self.compliant_law = JointDamping(cfg.compliant_damping, cfg.torque_limit, model.idx_dtheta)
+        self.stop_law = JointDamping(cfg.stop_damping, cfg.torque_limit, model.idx_dtheta)
+        self.safety = SafetyMonitor(
+            SafetyLimits(
+                cfg.envelope_radius,
+                cfg.divergence_time,
+                cfg.divergence_margin,
+                cfg.saturation_time,
+                cfg.nis_bound,
+                cfg.nis_time,
+            ),
+            self.dt,
+        )
+        self.compliant = False  # the compliant reaction is active (SUSPENDED only)
+        self._pending_collision: tuple[int, float | None] | None = None  # (k_d, onset time)
         self.last_k: int | None = None
         self.last_tip: np.ndarray | None = None
         self.commands = 0
@@ -173,8 +191,18 @@ class TipController:
     # -- reference -----------------------------------------------------------------
     @property
     def mode(self) -> Mode:
-        """TRACKING or SUSPENDED."""
-        return self.supervisor.mode
+        """TRACKING, SUSPENDED or STOPPED (latched by the safety monitor)."""
+        return Mode.STOPPED if self.safety.stopped else self.supervisor.mode
+
+    @property
+    def stop_reason(self) -> str:
+        """Why the controller stopped ("" while not stopped)."""
+        return self.safety.reason
+
+    @property
+    def safety_stops(self) -> int:
+        """Damped stops since start (0 or 1: the stop latches)."""
+        return self.safety.stops
 
     @property
     def hold_position(self) -> np.ndarray | None:
@@ -195,36 +223,37 @@ class TipController:
         """Integer sample index k = round(t / dt)."""
         return int(round(t / self.dt))
 
-    def step(self, t: float, v_hat: np.ndarray) -> ControlOutput:
-        """Torque f(k) of eq. (53) for the estimate v_hat(k|k) at sample time t_k (s)."""
+    def step(self, t: float, v_hat: np.ndarray, nis: float | None = None) -> ControlOutput:
+        """Torque f(k) for the estimate v_hat(k|k) at sample time t_k (s); ``nis``: its NIS (optional).
+
+        TRACKING: eq. (53). SUSPENDED: the reaction (suspend / retract: the suspend law on the
+        suspend reference; compliant: joint damping), watched by the safety monitor, which
+        latches STOPPED (damped stop) on its first rule. A non-finite v_hat is recorded
+        nowhere; after a detection it stops the arm (rule d), before one it gets zero torque.
+        """
         v_hat = np.asarray(v_hat, dtype=float).reshape(self.n)
         k = self.sample_index(t)
+        finite = bool(np.all(np.isfinite(v_hat)))
         tip = np.asarray(self.model.tip_position(v_hat), dtype=float).reshape(2)
-        self._tips[k] = tip
-        while len(self._tips) > self._tip_history:
-            self._tips.popitem(last=False)
+        if finite:
+            self.history.record(k, v_hat)
+            self.last_tip = tip
         self.last_k = k
-        self.last_tip = tip
-        if self._pending_collision is not None and k >= self._pending_collision:
+        if self._pending_collision is not None and k >= self._pending_collision[0]:
+            k_d, t_on = self._pending_collision
             self._pending_collision = None
-            self.last_message = self._suspend_on_collision(t, tip)
+            self.last_message = self._react(k_d * self.dt, t_on)
+        if self.safety.armed and self.mode is Mode.SUSPENDED:
+            self._check(self.safety.check(t, tip, nis, finite))
         ref, _jr, v_eq = self.reference(t)
         v_e = v_hat - v_eq  # eq. (41)
-        if self.mode is Mode.SUSPENDED and self.hold_law is not None:
-            out = self.hold_law(v_e)
-        elif self.mode is Mode.SUSPENDED:
-            out = self.suspend_law(v_e)
-            if self.recovery_law is not None:
-                if out.sigma_norm > self.recovery_on:
-                    self.recovering = True
-                elif out.sigma_norm < self.recovery_off:
-                    self.recovering = False
-                if self.recovering:
-                    out = self.recovery_law(v_e)
-                    self.recovery_samples += 1
-        else:
-            self.recovering = False
-            out = self.law(v_e)
+        out = self._law(v_hat, v_e)
+        if self.safety.armed and self.mode is Mode.SUSPENDED:
+            if self._check(self.safety.check_saturation(t, out.saturated)):
+                out = self._law(v_hat, v_e)  # the damped stop from this sample on
+        if not finite and not self.safety.stopped:
+            out = self.stop_law(v_hat)  # zero torque: nothing to feed back
+        self.history.record_torque(k, out.f)
         self.commands += 1
         if out.saturated:
             self.saturated_commands += 1
@@ -240,45 +269,113 @@ class TipController:
             mode=self.mode,
         )
 
+    def _law(self, v_hat: np.ndarray, v_e: np.ndarray) -> LawOutput:
+        """The law of the current mode for one sample."""
+        if self.safety.stopped:
+            return self.stop_law(v_hat)
+        if self.mode is Mode.TRACKING:
+            self.recovering = False
+            return self.law(v_e)
+        if self.compliant:
+            return self.compliant_law(v_hat)
+        if self.hold_law is not None:
+            return self.hold_law(v_e)
+        out = self.suspend_law(v_e)
+        if self.recovery_law is not None:
+            if out.sigma_norm > self.recovery_on:
+                self.recovering = True
+            elif out.sigma_norm < self.recovery_off:
+                self.recovering = False
+            if self.recovering:
+                out = self.recovery_law(v_e)
+                self.recovery_samples += 1
+        return out
+
+    def _check(self, reason: str | None) -> bool:
+        """Latch the damped stop if a safety rule fired."""
+        if reason is None:
+            return False
+        self.last_message = (
+            f"STOPPED: {reason}; damped stop (stop_damping {list(self.cfg.stop_damping)} N m s/rad)"
+        )
+        return True
+
     # -- events and requests -------------------------------------------------------
-    def _suspend_on_collision(self, t: float, tip: np.ndarray) -> str:
-        ok, msg = self.supervisor.suspend(t, tip, reason="collision")
+    def _suspend(
+        self, t: float, hold: np.ndarray, reason: str, reference: Trajectory | None = None
+    ) -> tuple[bool, str]:
+        ok, msg = self.supervisor.suspend(t, hold, reason=reason, reference=reference)
+        if ok:
+            self.safety.arm(t, self.supervisor.hold_position)
+        return ok, msg
+
+    def _react(self, t_d: float, t_onset: float | None) -> str:
+        """Suspend for a collision detected at t_d (s), onset t_onset (s or None); start the reaction."""
+        hp = self.history.hold_point(self.sample_index(t_d), t_onset)
+        if hp is None:
+            self.collisions_ignored += 1
+            return "collision: no state estimate yet, nothing to hold"
+        reaction, reference, note = self.cfg.reaction, None, ""
+        if reaction == "retract":
+            path = self.supervisor.trajectory
+            reference, note = retract_reference(
+                path,
+                hp.t_point,
+                hp.point,
+                t_d,
+                self.cfg.retract_distance,
+                self.cfg.retract_time,
+                self.kin,
+                self.cfg.min_replan_time,
+            )
+        ok, msg = self._suspend(t_d, hp.point, "collision", reference)
         if not ok:
             self.collisions_ignored += 1
-        return msg
+            return msg
+        self.compliant = reaction == "compliant"
+        return f"{msg}; {hp.describe()}; reaction {reaction}" + (f": {note}" if note else "")
 
-    def notify_collision(self, t_detect: float) -> tuple[bool, str]:
-        """A collision was detected at sample time ``t_detect`` (s): suspend at the tip estimated then.
+    def notify_collision(self, t_detect: float, t_onset: float | None = None) -> tuple[bool, str]:
+        """A collision was detected at sample time ``t_detect`` (s), impact onset ``t_onset`` (s, optional).
 
-        If the estimate of that sample has been processed, the hold point is its
-        tip and the suspension acts from the next sample; if it has not arrived
-        yet, the suspension is armed and acts when it arrives (before its torque
-        is computed). Ignored (False) when suspend-on-collision is off.
+        The hold point (eq. 54) is the tip of the last estimate before the onset, predicted to
+        it (core/hold_point.py; ``t_onset`` is CollisionEvent.estimated_time, None or
+        ``t_detect`` when unknown). If the estimate of the detection sample has been processed,
+        the reaction acts from the next sample; if not, it is armed and acts when that estimate
+        arrives (before its torque is computed). Ignored (False) when suspend-on-collision is
+        off, while suspended and while stopped.
         """
         if not self.cfg.suspend_on_collision:
             self.collisions_ignored += 1
             return False, "collision ignored (suspend.on_collision is false)"
+        if self.mode is Mode.STOPPED:
+            self.collisions_ignored += 1
+            return False, f"collision while stopped: {self.stop_reason}"
         if self.mode is Mode.SUSPENDED:
             self.collisions_ignored += 1
             return False, f"collision while suspended: still holding {self.hold_position}"
         k_d = self.sample_index(t_detect)
         if self.last_k is None or k_d > self.last_k:
-            self._pending_collision = k_d
+            self._pending_collision = (k_d, t_onset)
             return True, f"collision at t = {t_detect:.3f} s armed: suspends when its estimate arrives"
-        tip = self._tips.get(k_d, self.last_tip)
-        ok, msg = self.supervisor.suspend(t_detect, tip, reason="collision")
-        if not ok:
-            self.collisions_ignored += 1
-        return ok, msg
+        msg = self._react(t_detect, t_onset)
+        self.last_message = msg
+        return self.mode is Mode.SUSPENDED, msg
 
     def set_suspend(self, suspend: bool, t: float | None = None) -> tuple[bool, str]:
         """Suspend (hold the last estimated tip) or resume tracking; (False, why) when it does not apply."""
         t_now = t if t is not None else (self.last_k * self.dt if self.last_k is not None else 0.0)
+        if self.mode is Mode.STOPPED:
+            return False, f"stopped (latched, restart the controller): {self.stop_reason}"
         if suspend:
             if self.mode is Mode.SUSPENDED:
                 return self.supervisor.suspend(t_now, self.hold_position)  # answers "already suspended"
             if self.last_tip is None:
                 return False, "no state estimate yet: nothing to hold"
             self._pending_collision = None
-            return self.supervisor.suspend(t_now, self.last_tip, reason="request")
-        return self.supervisor.resume(t_now, self.last_tip)
+            return self._suspend(t_now, self.last_tip, "request")
+        ok, msg = self.supervisor.resume(t_now, self.last_tip, from_tip=self.compliant)
+        if ok:
+            self.safety.disarm()
+            self.compliant = False
+        return ok, msg

@@ -3,16 +3,22 @@
 """Suspend mode machine of section 5.3 (eqs. 54-55).
 
 TRACKING --(collision event or suspend request)--> SUSPENDED: the reference is
-frozen at (X_c, Y_c) (eq. 55), the estimated tip position at the sample of
-detection (eq. 54).
+frozen at (X_c, Y_c) (eq. 55), the hold point of eq. (54) that the controller
+passes (core/hold_point.py: the estimated tip at the impact, or the last tip
+for a request).
+
+A collision reaction may hand its own reference to ``suspend`` (``reference``:
+the retract move of core/reaction.py); the hold point (X_c, Y_c) is then still
+the collision point, and the reference ends at rest at the reaction's point.
 
 SUSPENDED --(resume request)--> TRACKING: the rest of the interrupted motion
-is re-planned with the same quintic law, starting at the held point
-(``resume_from = "reference"``, default) or at the current estimated tip
-(``"tip"``). Starting at the held point keeps the reference, its velocity
-(zero) and therefore the command continuous; the arm is within the hold error
-of that point. Starting at the tip makes the tracking error zero at the
-resume sample instead, at the price of a reference step of the hold error.
+is re-planned with the same quintic law, starting where the suspend reference
+rests (the held point, or the retract point; ``resume_from = "reference"``,
+default) or at the current estimated tip (``"tip"``). Starting at the held
+point keeps the reference, its velocity (zero) and therefore the command
+continuous; the arm is within the hold error of that point. Starting at the
+tip makes the tracking error zero at the resume sample instead, at the price
+of a reference step of the hold error.
 
 Requests that do not apply in the current mode return ``(False, message)``;
 nothing here raises on a request.
@@ -37,6 +43,8 @@ class Mode(StrEnum):
 
     TRACKING = "TRACKING"
     SUSPENDED = "SUSPENDED"
+    #: latched damped stop of the safety monitor (core/safety.py); owned by TipController
+    STOPPED = "STOPPED"
 
 
 def _fmt(p: np.ndarray) -> str:
@@ -91,8 +99,18 @@ class SuspendSupervisor:
             q = p * (min(max(L, lo), hi) / L)
         return q, f" (tip {_fmt(p)} outside the workspace, held at {_fmt(q)})"
 
-    def suspend(self, t: float, tip: Sequence[float], reason: str = "request") -> tuple[bool, str]:
-        """Freeze the reference at ``tip`` (m) from time t (s) on, eq. (55)."""
+    def suspend(
+        self,
+        t: float,
+        tip: Sequence[float],
+        reason: str = "request",
+        reference: Trajectory | None = None,
+    ) -> tuple[bool, str]:
+        """Freeze the reference at ``tip`` (m) from time t (s) on, eq. (55).
+
+        ``reference``: a reaction's own suspend reference (it must start at ``tip``), used
+        instead of eq. (55); ``tip`` stays the hold point (X_c, Y_c).
+        """
         if self.mode is Mode.SUSPENDED:
             return (
                 False,
@@ -103,7 +121,9 @@ class SuspendSupervisor:
             return False, "suspend: tip position is not finite"
         p, note = self._clamp(p)
         self._interrupted = self.trajectory
-        if self.brake_time > 0.0:
+        if reference is not None:
+            self.trajectory = reference
+        elif self.brake_time > 0.0:
             self.trajectory = BrakeToPoint(
                 self.trajectory.sample(t), t, p, self.brake_time, self.min_replan_time
             )
@@ -115,16 +135,23 @@ class SuspendSupervisor:
         self.suspend_count += 1
         return True, f"suspended ({reason}) at t = {t:.3f} s, holding {_fmt(p)}{note}"
 
-    def resume(self, t: float, tip: Sequence[float] | None = None) -> tuple[bool, str]:
-        """Re-plan the rest of the interrupted motion from the held point (or the tip) at time t (s)."""
+    def resume(
+        self, t: float, tip: Sequence[float] | None = None, from_tip: bool = False
+    ) -> tuple[bool, str]:
+        """Re-plan the rest of the interrupted motion from the suspend reference's rest point (or the tip).
+
+        ``from_tip``: start at the tip whatever ``resume_from`` says (the compliant reaction).
+        """
         if self.mode is Mode.TRACKING:
             return False, "not suspended: already tracking"
-        if self.resume_from == "tip":
+        if t < self.trajectory.end_time:
+            return False, f"suspend reference still moving until t = {self.trajectory.end_time:.3f} s"
+        if self.resume_from == "tip" or from_tip:
             if tip is None or not np.all(np.isfinite(np.asarray(tip, dtype=float))):
                 return False, "resume from the tip needs a finite tip estimate"
             start, note = self._clamp(np.asarray(tip, dtype=float).reshape(2))
         else:
-            start, note = self.hold_position.copy(), ""
+            start, note = self.trajectory.points[-1].copy(), ""  # where the suspend reference rests
         assert self._interrupted is not None and self.suspend_time is not None
         new = self._interrupted.remaining(self.suspend_time, start, float(t))
         try:

@@ -71,6 +71,37 @@ class Trajectory:
         """Time (s) after which the reference is constant."""
         raise NotImplementedError
 
+    def point_behind(
+        self, t: float, distance: float, near: Sequence[float] | None = None
+    ) -> tuple[np.ndarray, float]:
+        """Point of the path ``distance`` m of arc behind a start point, and the arc found (m).
+
+        The start point is the point of the path traversed up to time t (s) nearest to
+        ``near`` (m; the hold point: a tool blocked by an obstacle lags the reference), or
+        the reference at t when ``near`` is None. The arc found is shorter than
+        ``distance`` when the path starts closer (the path's start is returned then).
+        Generic search: the reference sampled back in time in 1 ms steps, until it has not
+        moved for 1 s (the path's start) or 60 s; subclasses with an explicit geometry
+        override it.
+        """
+        h, still = 1e-3, 0
+        pts = [self.sample(t).p]
+        for i in range(1, 60_001):
+            q = self.sample(t - i * h).p
+            still = still + 1 if np.array_equal(q, pts[-1]) else 0
+            if still >= 1000:
+                break
+            pts.append(q)
+        P = np.asarray(pts)
+        i0 = 0 if near is None else int(np.argmin(np.linalg.norm(P - np.asarray(near, dtype=float), axis=1)))
+        arc = 0.0
+        for i in range(i0, len(P) - 1):
+            step = float(np.linalg.norm(P[i + 1] - P[i]))
+            if arc + step >= distance and step > 0.0:
+                return P[i] + (P[i + 1] - P[i]) * ((distance - arc) / step), float(distance)
+            arc += step
+        return P[-1].copy(), arc
+
 
 class FixedPoint(Trajectory):
     """Constant reference (X, Y): the suspend reference of eq. (55)."""
@@ -87,6 +118,12 @@ class FixedPoint(Trajectory):
         """Move back from ``start`` to the point with the quintic law (``min_move_time`` s)."""
         start = np.asarray(start, dtype=float).reshape(2)
         return WaypointTrajectory([start, self._p], [self._min_move_time], t_start, self._min_move_time)
+
+    def point_behind(
+        self, t: float, distance: float, near: Sequence[float] | None = None
+    ) -> tuple[np.ndarray, float]:
+        """A fixed point has no path behind it: the point itself, arc 0."""
+        return self._p.copy(), 0.0
 
     @property
     def points(self) -> np.ndarray:
@@ -234,6 +271,43 @@ class WaypointTrajectory(Trajectory):
         s, ds, dds = quintic((t - self._bounds[j]) / T)
         d = self._wp[j + 1] - self._wp[j]
         return TipReference(self._wp[j] + s * d, (ds / T) * d, (dds / (T * T)) * d)
+
+    def point_behind(
+        self, t: float, distance: float, near: Sequence[float] | None = None
+    ) -> tuple[np.ndarray, float]:
+        """Point ``distance`` m of arc behind a start point along the polyline, and the arc found (m).
+
+        Exact geometry. The start point is the projection of ``near`` (m) onto the segments
+        up to the one active at time t (s), that one in full (a tool a little ahead of the
+        reference projects ahead of it; the nearest projection wins, the latest segment on a
+        tie), or the reference at t when ``near`` is None; from there back along its segment,
+        then the earlier ones; stops at the first waypoint (arc found < distance) when the
+        path is shorter behind it.
+        """
+        j = self._segment(t)
+        p = self.sample(t).p
+        if near is not None:
+            q = np.asarray(near, dtype=float).reshape(2)
+            best = (math.inf, j, p)
+            for i in range(j, -1, -1):
+                a, b = self._wp[i], self._wp[i + 1]
+                d = b - a
+                dd = float(d @ d)
+                lam = 0.0 if dd == 0.0 else min(max(float((q - a) @ d) / dd, 0.0), 1.0)
+                c = a + lam * d
+                dist = float(np.linalg.norm(q - c))
+                if dist < best[0] - 1e-12:
+                    best = (dist, i, c)
+            _, j, p = best
+        arc = 0.0
+        for i in range(j, -1, -1):
+            a = self._wp[i]
+            seg = float(np.linalg.norm(p - a))
+            if arc + seg >= distance and seg > 0.0:
+                return p + (a - p) * ((distance - arc) / seg), float(distance)
+            arc += seg
+            p = a.copy()
+        return p, arc
 
     def remaining(self, t_cut: float, start: Sequence[float], t_start: float) -> Trajectory:
         """Rest of the path left at ``t_cut``: ``start`` -> the waypoints not yet reached.

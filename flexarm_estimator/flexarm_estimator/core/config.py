@@ -79,6 +79,13 @@ def _positive(key: str, v: Any) -> float:
     return v
 
 
+def _at_least_one(key: str, v: Any) -> float:
+    x = _number(key, v)
+    if x < 1.0:
+        raise ParameterError(key, f"must be >= 1, got {v!r}")
+    return x
+
+
 def _integer(key: str, v: Any, minimum: int | None = None) -> int:
     if isinstance(v, bool) or not isinstance(v, int | float) or int(v) != v:
         raise ParameterError(key, f"expected an integer, got {v!r}")
@@ -130,6 +137,9 @@ class UkfSettings:
     rearm_time: float
     isolation: bool
     event_covariance: dict[str, float]
+    reopen_while_detected: bool
+    reopen_quiet_time: float
+    reopen_factor: float
     max_gap: int
     log_throttle_period: float
 
@@ -206,6 +216,9 @@ def parse_settings(values: dict[str, Any]) -> UkfSettings:
         event_covariance={
             k: _nonnegative(f"event_covariance.{k}", v[f"event_covariance.{k}"]) for k in EVENT_COV_KEYS
         },
+        reopen_while_detected=_boolean("reopen_while_detected", v["reopen_while_detected"]),
+        reopen_quiet_time=_positive("reopen_quiet_time", v["reopen_quiet_time"]),
+        reopen_factor=_at_least_one("reopen_factor", v["reopen_factor"]),
         max_gap=_integer("max_gap", v["max_gap"], 1),
         log_throttle_period=_positive("log_throttle_period", v["log_throttle_period"]),
     )
@@ -300,7 +313,16 @@ def build_estimator(s: UkfSettings, model: Any = None) -> CollisionEstimator:
     event_cov = np.r_[
         np.full(2 * N, ec["modal_velocity"]), np.zeros(2 * N), np.full(2, ec["joint_rate"]), 0.0, 0.0
     ]
-    return CollisionEstimator(ukf, monitor, max_gap=s.max_gap, isolator=isolator, event_covariance=event_cov)
+    return CollisionEstimator(
+        ukf,
+        monitor,
+        max_gap=s.max_gap,
+        isolator=isolator,
+        event_covariance=event_cov,
+        reopen_while_detected=s.reopen_while_detected,
+        reopen_quiet=max(1, round(s.reopen_quiet_time / float(model.dt))),
+        reopen_factor=s.reopen_factor,
+    )
 
 
 __all__ = [

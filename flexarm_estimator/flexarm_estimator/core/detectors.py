@@ -167,6 +167,11 @@ class CollisionMonitor:
         """Threshold of the selected detector."""
         return self.paper.threshold if self.method == "paper" else self.nis.threshold
 
+    @property
+    def selected_armed(self) -> bool:
+        """The selected detector is armed (no collision episode latched)."""
+        return (self.paper if self.method == "paper" else self.nis).armed
+
     def reset(self) -> None:
         """Re-arm both detectors."""
         self.paper.reset()

@@ -60,7 +60,25 @@ class CollisionEstimator:
         impact's velocity jump only through W Δt per sample and would take hundreds of ms to follow
         it; re-opening the rate covariance lets the next few position/strain samples re-estimate
         the rates (the reaction "covariance reset" of jump-tolerant Kalman filters).
-
+    reopen_while_detected : beyond the event sample, add ``event_covariance`` to P(k|k) on every
+        sample of a re-opening episode. An episode starts at the event, and again on any sample
+        of the same collision (until the detector re-arms) whose statistic exceeds
+        ``reopen_factor`` times the threshold; it ends after ``reopen_quiet`` samples in a row
+        without a sample above the threshold (re-opened, the statistic drops at once, so "above
+        the threshold" alone would end it after one sample). A sustained contact (an obstacle)
+        is an unknown, persisting input that the collision-free model (14) cannot explain: with
+        P re-opened the filter follows the (precise) measurements instead of a prediction that
+        knows no contact, so its estimate stays usable for the reaction while the contact lasts
+        (an adaptive reading of Q, cf. covariance matching, Mehra 1972); a contact that keeps
+        pushing drives the statistic far past the threshold again within a few samples and
+        re-opens it. The high re-trigger level and the short quiet time keep a filter that is
+        not the plant (more modes, other parameters: its NIS exceeds the threshold now and then
+        after a hit) from re-opening for the whole hold, which keeps the rate estimates noisy
+        and lets the hold drift (measured on the obstacle scenarios, plant N = 6, E +5 %, tip
+        masses -10/+10 %, suspend: link 2 held within 0.7 mm and link 1 within 11 mm with the
+        defaults; re-opened until the detector re-arms 30 / 12 mm; re-trigger at 10 x the
+        threshold 272 / 46 mm and a safety stop).
+    reopen_quiet : samples (>= 1), reopen_factor : (>= 1) of the rule above.
     """
 
     def __init__(
@@ -71,6 +89,9 @@ class CollisionEstimator:
         deadline_s: float | None = None,
         isolator: ImpactIsolator | None = None,
         event_covariance: np.ndarray | None = None,
+        reopen_while_detected: bool = False,
+        reopen_quiet: int = 20,
+        reopen_factor: float = 100.0,
     ) -> None:
         self.ukf = ukf
         self.event_covariance = (
@@ -79,6 +100,13 @@ class CollisionEstimator:
             else np.asarray(event_covariance, dtype=float).reshape(ukf.model.n_state)
         )
         self.monitor = monitor
+        self.reopen_while_detected = bool(reopen_while_detected)
+        self._episode = False  # P is re-opened on every sample of an episode
+        self._latched = False  # a collision event was raised and the detector has not re-armed
+        self._quiet = 0
+        self.reopen_quiet = max(1, int(reopen_quiet))
+        self.reopen_factor = float(reopen_factor)
+        self.reopened_samples = 0
         self.isolator = isolator
         self.max_gap = int(max_gap)
         self.deadline_us = 1e6 * float(ukf.model.dt if deadline_s is None else deadline_s)
@@ -97,6 +125,7 @@ class CollisionEstimator:
         """Re-initialise v̂, P (to v̂0, P0) and re-arm the detectors; the next sample is update-only."""
         self.ukf.reset()
         self.monitor.reset()
+        self._episode = self._latched = False
         if self.isolator is not None:
             self.isolator.reset()
 
@@ -137,8 +166,25 @@ class CollisionEstimator:
             self.isolator.record(sample.t_ns, result)
             if mon.event:
                 iso = self.isolator.isolate()
-        if mon.event and self.event_covariance is not None:
+        sel = mon.selected
+        if mon.event:
+            self._episode, self._quiet, self._latched = True, 0, True
+        elif self._latched and self.monitor.selected_armed:
+            self._latched = False  # the detector re-armed: the collision is over
+        if not mon.event and self._latched and sel.statistic > self.reopen_factor * sel.threshold:
+            self._episode, self._quiet = True, 0  # the contact still pushes: re-open again
+        elif not mon.event and self._episode:
+            # re-opened, the statistic drops at once: the episode ends after reopen_quiet samples
+            # in a row without a sample above the threshold
+            self._quiet = 0 if sel.above else self._quiet + 1
+            if self._quiet >= self.reopen_quiet:
+                self._episode = False
+        if self.event_covariance is not None and (
+            mon.event or (self.reopen_while_detected and self._episode)
+        ):
             self.ukf.P = self.ukf.P + np.diag(self.event_covariance)  # re-open P(k|k) after the jump
+            if not mon.event:
+                self.reopened_samples += 1
         dt_us = 1e-3 * (time.perf_counter_ns() - t0)
         self.samples_processed += 1
         if dt_us > self.step_time_max_us:

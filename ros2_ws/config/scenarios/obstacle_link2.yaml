@@ -1,7 +1,8 @@
 # Beyond the paper: a fixed post (radius 10 mm, rubber-covered, Hunt-Crossley contact of
 # flexarm_sim.core.contact) that link 2 runs into on the paper's straight-line motion (eq. 56):
-# beam 2 meets it at x2 ~ 0.2 m from O2 at t ~ 0.6 s (~0.47 m/s there). It is 0.39 m from the
-# base, out of link 1's reach, and below link 1's start angle, so link 1 never sweeps it. The NIS
+# beam 2 meets it at x2 ~ 0.2 m from O2 at t ~ 1.4 s, moving at ~0.30 m/s normal to the beam there
+# (earlier in the motion link 2 mostly slides along itself and would only graze a post). It is
+# 0.39 m from the base, out of link 1's reach (L1 + radius = 0.35 m). The NIS
 # detector fires on the first samples of the contact; the reaction (suspend by default;
 # --set reaction=retract releases the contact) holds the tool where it was at the first contact.
 name: obstacle_link2
@@ -13,10 +14,13 @@ seed: 0
 initial_state: {theta1: 0.60, theta2: -0.72}
 trajectory: {D: 0.5, move_time: 2.0}
 collision: null
-obstacle: {x: 0.3581, y: 0.1491, radius: 0.01}   # m
+obstacle: {x: -0.0037, y: 0.3879, radius: 0.01}   # m
 reaction: suspend
 detector: {method: nis, threshold: null, false_alarm_probability: 2.777777777777778e-07}
 noise: {process: true, observation: true}
-# The filter's process noise on the rate states only, as the plant's (ukf.yaml process_noise_states): a
-# consistent filter whose NIS sees the contact force within a few samples (with "all": ~25 ms).
-parameters: {ukf: {process_noise_states: rates}}
+# ukf (ukf.yaml): process noise on the rate states only, as the plant's (process_noise_states): a
+# consistent filter whose NIS sees the contact force within 2-4 samples (with "all": ~25 ms); and the
+# covariance kept open while the contact lasts (reopen_while_detected), so the estimate follows the
+# measurements instead of a prediction that knows no contact (without it the NIS runs to 1e4 and the
+# safety envelope stops the arm).
+parameters: {ukf: {process_noise_states: rates, reopen_while_detected: true}}
