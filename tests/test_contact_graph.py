@@ -112,3 +112,37 @@ def test_impulse_out_of_range_stops_the_run_with_its_message(tmp_path):
     assert np.linalg.norm(tip, axis=1).max() < 0.63 * 1.05  # never thrown out of the reach L1 + L2
     summary = json.loads((bag / "summary.json").read_text())
     assert "out of range" in summary["stopped_by_range_check"]
+
+
+@pytest.mark.parametrize("name", ["obstacle_link1", "obstacle_link2"])
+def test_contact_detected_with_a_plant_richer_than_the_filter(tmp_path, name):
+    """Truth richer than the filter: plant N = 6, E +5 %, tip masses -10 % / +10 %.
+
+    Filter and controller keep the nominal N = 2 model. The contact is still detected within
+    10 ms of its first sample (measured: 7 ms on link 1, 2 ms on link 2; nominal 4 / 2 ms), no
+    event comes before it, and the tool never leaves the safety envelope or the arm's reach.
+    """
+    import yaml
+
+    doc = yaml.safe_load((SCEN / f"{name}.yaml").read_text())
+    doc["parameters"]["plant"] = {
+        "modes": 6,
+        "arm.youngs_modulus": 1.1e11 * 1.05,
+        "arm.tip_mass1": 0.3 * 0.9,
+        "arm.tip_mass2": 0.02 * 1.1,
+    }
+    scen = tmp_path / f"{name}_truth6.yaml"
+    scen.write_text(yaml.safe_dump(doc))
+    bag = tmp_path / "bag"
+    res = launch([str(scen), "--record", str(bag)], next(_domain))
+    assert res.returncode == 0, res.stdout + res.stderr
+    msgs = read_bag(bag)
+    t, tip, force, _ = _truth(msgs)
+    assert len(msgs["/flexarm/ground_truth"][0][1].state) == 4 * 6 + 4  # the plant ran N = 6
+    assert len(msgs["/flexarm/state_estimate"][0][1].state) == 4 * 2 + 4  # the filter N = 2
+    k0 = int(np.flatnonzero(force > 0)[0])
+    t_d = stamp_s(msgs["/flexarm/collision"][0][1])
+    assert t[k0] <= t_d <= t[k0] + 0.010 + 1e-9, (name, t[k0], t_d)
+    after = t >= t_d
+    assert np.linalg.norm(tip[after] - tip[k0], axis=1).max() < 0.15, name
+    assert np.linalg.norm(tip, axis=1).max() < 0.63

@@ -330,6 +330,7 @@ class PlantNode(Node):
         self.done = False
         self.exit_code = EXIT_OK
         self._thread: threading.Thread | None = None
+        self._halted = False  # out of range: no more steps, the node ends shortly
         self._stop = threading.Event()
         try:
             self.cfg = self._read_parameters()
@@ -630,12 +631,19 @@ class PlantNode(Node):
             )
 
     def _out_of_range(self, why: str) -> None:
-        """Stop the run: the state left the range where the model is physics (exit code 4)."""
-        if self.done:
+        """Stop the run: the state left the range where the model is physics (exit code 4).
+
+        Nothing is stepped or published after this; the node lingers 0.3 s before it ends so
+        that the last sample (the one out of range) reaches the recorder and the other nodes.
+        """
+        if self.done or self._halted:
             return
+        self._halted = True
         self.get_logger().error(f"out of range: {why}")
         self._stop.set()
-        self._end(EXIT_OUT_OF_RANGE)
+        timer = threading.Timer(0.3, self._end, args=(EXIT_OUT_OF_RANGE,))
+        timer.daemon = True
+        timer.start()
 
     def _step(self, f: np.ndarray) -> bool | None:
         """Integrate one sample period with torque f; None (and the node ends, exit 1) if the core fails."""
@@ -657,7 +665,7 @@ class PlantNode(Node):
         self._throttle(key, self.get_logger().warning, f"{text} (rejected {self.rejected} so far)")
 
     def _on_command_raw(self, data: bytes) -> None:
-        if self.done or not self.context.ok():
+        if self.done or self._halted or not self.context.ok():
             return
         try:
             msg = deserialize_message(data, TorqueCommand)

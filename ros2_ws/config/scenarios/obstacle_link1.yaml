@@ -1,7 +1,7 @@
 # Beyond the paper: a real contact instead of the impulse of eq. (5). A fixed post (radius 10 mm,
 # rubber-covered: Hunt-Crossley contact of flexarm_sim.core.contact) stands on the paper's
-# straight-line motion (eq. 56) where beam 1 of link 1 sweeps into it at x1 ~ 0.22 m, t ~ 1.28 s
-# (link 1 turns at ~1 rad/s there). Link 2 and the tool never reach it (0.22 m from the base).
+# straight-line motion (eq. 56) where beam 1 of link 1 sweeps into it at x1 ~ 0.22 m, t ~ 1.33 s
+# (link 1 turns at ~0.8 rad/s there). Link 2 and the tool never reach it (0.22 m from the base).
 # Mid-motion (t ~ 0.9 s, 1.8 rad/s) the stop alone would bend beam 1 by ~15 % of l1, outside the
 # small-deflection model: here it stays below 5 %. The NIS detector fires on the first samples of the
 # contact; the reaction (suspend by default; --set reaction=retract backs the tool off along its
@@ -15,7 +15,7 @@ seed: 0
 initial_state: {theta1: 0.60, theta2: -0.72}
 trajectory: {D: 0.5, move_time: 2.0}
 collision: null
-obstacle: {x: -0.11293, y: 0.18881, radius: 0.01}   # m: 0.22 m from O1
+obstacle: {x: -0.11938, y: 0.18479, radius: 0.01}   # m: 0.22 m from O1
 reaction: suspend
 detector: {method: nis, threshold: null, false_alarm_probability: 2.777777777777778e-07}
 noise: {process: true, observation: true}

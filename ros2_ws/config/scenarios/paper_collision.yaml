@@ -9,6 +9,9 @@
 # ~19 % of l1 at ~1.0 GPa surface stress (yield 0.4 GPa, arm_params.yaml), far past the small-deflection
 # Euler-Bernoulli model of eqs. (1)-(2). The run reproduces Figs. 5-7; the launch summary warns about the
 # range (peaks in summary.json "range"). Physical hits: nis_collision (0.1 N s), obstacle_link1/2 (contact).
+# With the stop that follows (the suspend reaction at full line speed), beam 1 peaks at ~36-42 % of l1, past
+# the plant's default deflection_limit (30 %), which would end the run: raised here to 0.6 so that the
+# paper's figures can be reproduced; the summary still reports and warns.
 name: paper_collision
 duration: 3.0          # s, simulated
 dt: 0.001              # s, sample period (Delta t of section 6)
@@ -20,3 +23,4 @@ trajectory: {D: 0.5, move_time: 2.0}           # m, s (eq. 56)
 collision: {link: 1, position: 0.15, time: 1.0, impulse: 0.5}   # -, m, s, N*s (eq. 5)
 detector: {method: paper, threshold: 1.0e-7}    # eq. (36)
 noise: {process: true, observation: true}       # W = 1e-5 I, V = 1e-8 I
+parameters: {plant: {deflection_limit: 0.6}}   # out of the model's range on purpose (above)

@@ -10,7 +10,14 @@ There is no ``ros2 launch`` on PyPI, so this is the project's own launcher. It
    calls ``plant/start`` (simulated time starts only then),
 4. shows progress (simulated time / duration), stops everything cleanly at the
    end or on Ctrl-C (SIGINT, then SIGTERM, then SIGKILL, by pid),
-5. prints a summary (detection time and delay, tracking RMS, the bag's path).
+5. prints a summary (detection time and delay against the ground-truth impact, tracking RMS, the
+   hold error against the true impact point and against the controller's hold point, the model's
+   range figures with warnings, the controller's modes and any safety stop, the bag's path).
+
+Exit codes: 0 done; 2 invalid scenario or bad option (nothing started); 3 a node died; 4 the
+graph did not match or the plant did not start; 5 a node exited non-zero at shutdown; 6 the
+plant stopped the run at its range check (the state left the model's range: the reason is
+printed and written to ``summary.json`` as ``stopped_by_range_check``); 130 interrupted.
 """
 
 from __future__ import annotations
