@@ -126,9 +126,11 @@ def _run_loop(
     detector: str = "nis",
     oracle: tuple[int, float] | None = None,
     plant: Any = None,
+    estimator: dict[str, Any] | None = None,
 ) -> LoopRun:
     """Closed loop plant -> estimator -> controller for ``duration`` s (module docstring).
 
+    ``estimator``: ukf node parameters over its defaults (ukf.yaml).
     ``oracle``: (k_d, onset s): report the collision at sample k_d whatever the detector says
     (for hits the detector does not see), adding the event covariance as the estimator would.
     """
@@ -138,6 +140,7 @@ def _run_loop(
 
     values = ecfg.load_defaults()
     values["detector"] = detector
+    values.update(estimator or {})  # ukf node parameters, e.g. process_noise_states
     est = ecfg.build_estimator(ecfg.parse_settings(values), model=model)
     if plant is None:
         plant = sim.Plant(

@@ -12,3 +12,8 @@ trajectory: {D: 0.5, move_time: 2.0}
 collision: {link: 1, position: 0.15, time: 1.0, impulse: 0.1}  # N*s: a 10x weaker hit than paper_collision, which the paper detector misses
 detector: {method: nis, threshold: null, false_alarm_probability: 2.777777777777778e-07}
 noise: {process: true, observation: true}
+# ukf: process noise on the rate states as the plant's (a consistent filter: the chi-square threshold means
+# what it says; measured on 12 random hits of ~4 % deflection on either link: all detected at the first
+# sample, 5 of them missed with the paper's W on every state). Not reopen_while_detected: an impulse is
+# over at once, and on a plant richer than the filter the re-opened filter holds worse (README)
+parameters: {ukf: {process_noise_states: rates}}
