@@ -21,9 +21,14 @@ def test_paper_collision_is_section_6_2():
     assert sc["detector"]["method"] == "paper" and sc["detector"]["threshold"] == 1e-7
     hard = load(resolve_scenario("hard_collision"))
     assert hard["collision"] == dict(sc["collision"], impulse=1.0)
-    assert {k: v for k, v in hard.data.items() if k not in ("name", "collision")} == {
-        k: v for k, v in sc.data.items() if k not in ("name", "collision")
+    skip = ("name", "collision", "parameters")
+    assert {k: v for k, v in hard.data.items() if k not in skip} == {
+        k: v for k, v in sc.data.items() if k not in skip
     }
+    # paper_collision is outside the model on purpose (its comments say so): the plant's range stop
+    # is moved out of its way; hard_collision keeps the default and is stopped by it
+    assert sc["parameters"]["plant"] == {"deflection_limit": 0.6}
+    assert hard["parameters"]["plant"] == {}
     assert load(resolve_scenario("paper_tracking"))["collision"] is None
 
 
