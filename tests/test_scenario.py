@@ -63,6 +63,12 @@ def test_set_overrides_any_key():
         (["colision.link=1"], "colision"),
         (["trajectory.speed=1"], "trajectory.speed"),
         (["parameters.planet.x=1"], "parameters.planet"),
+        (["obstacle.x=0.1"], "obstacle.y"),  # the centre needs both coordinates
+        (["obstacle.x=0.1", "obstacle.y=0.1", "obstacle.radius=-0.01"], "obstacle.radius"),
+        (["obstacle.x=0.1", "obstacle.y=0.1", "obstacle.stiffness=0"], "obstacle.stiffness"),
+        (["obstacle.x=0.1", "obstacle.y=0.1", "obstacle.height=1"], "obstacle.height"),
+        (["obstacle.x=2.0", "obstacle.y=0.0"], "obstacle"),  # out of reach
+        (["reaction=flee"], "reaction"),
     ],
 )
 def test_invalid_values_name_the_key(sets, key):
@@ -90,3 +96,18 @@ def test_node_parameters_carry_the_scenario():
     assert p["plant"]["modes"] == p["ukf"]["modes"] == p["smc"]["modes"] == 3
     none = node_parameters(validate({}), autostart=True, min_subscribers=1)
     assert none["plant"]["collision_link"] == 0
+
+
+def test_obstacle_and_reaction_reach_the_nodes():
+    sc = load(resolve_scenario("obstacle_link2"), ["reaction=retract"])
+    p = node_parameters(sc, autostart=False, min_subscribers=1)
+    ob = sc["obstacle"]
+    assert (p["plant"]["obstacle_x"], p["plant"]["obstacle_y"], p["plant"]["obstacle_radius"]) == (
+        ob["x"],
+        ob["y"],
+        ob["radius"],
+    )
+    assert p["plant"]["obstacle_stiffness"] == ob["stiffness"] > 0
+    assert p["smc"]["reaction"] == "retract"
+    none = node_parameters(load(resolve_scenario("paper_collision")), autostart=False, min_subscribers=1)
+    assert none["plant"]["obstacle_radius"] == 0.0 and none["smc"]["reaction"] == "suspend"
