@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from flexarm_sim.plant_config import EXIT_OUT_OF_RANGE
 
 from flexarm_launch.processes import ProcessGroup
 from flexarm_launch.scenario import Scenario, ScenarioError, load
@@ -495,9 +496,8 @@ def run(args: argparse.Namespace) -> int:
             shutil.rmtree(work, ignore_errors=True)
 
 
-#: Exit code of the plant node when its range check stopped the run (flexarm_sim.plant_node
-#: EXIT_OUT_OF_RANGE: the state was not finite or a beam passed its deflection limit).
-PLANT_EXIT_OUT_OF_RANGE = 4
+#: Exit code of the plant node when its range check stopped the run (one definition, in the plant's config).
+PLANT_EXIT_OUT_OF_RANGE = EXIT_OUT_OF_RANGE
 #: The launcher's exit code when the plant's range check ended the run (summary printed).
 EXIT_RANGE_STOP = 6
 #: The plant logs the reason of a range stop on one line starting with this.

@@ -370,17 +370,9 @@ def test_plant_exit_outcome() -> None:
 
 
 def test_plant_exit_code_matches_the_plant() -> None:
-    import ast
-    from pathlib import Path
+    from flexarm_sim import plant_config
 
-    src = Path(__file__).resolve().parents[3] / "flexarm_sim" / "flexarm_sim" / "plant_node.py"
-    tree = ast.parse(src.read_text())
-    values = [
-        n.value.value
-        for n in tree.body
-        if isinstance(n, ast.Assign) and any(getattr(t, "id", "") == "EXIT_OUT_OF_RANGE" for t in n.targets)
-    ]
-    assert values == [launch.PLANT_EXIT_OUT_OF_RANGE]
+    assert launch.PLANT_EXIT_OUT_OF_RANGE == plant_config.EXIT_OUT_OF_RANGE == 4
 
 
 def test_range_stop_reason_from_the_plant_log() -> None:
