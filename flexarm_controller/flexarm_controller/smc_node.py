@@ -47,25 +47,13 @@ from geometry_msgs.msg import Point, PointStamped
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
-from flexarm_controller.core.config import ConfigError, ControllerConfig, load_defaults, validate
+from flexarm_controller.core.config import ConfigError, build_model, load_defaults, validate
 from flexarm_controller.core.controller import TipController
 from flexarm_controller.core.supervisor import Mode
 from flexarm_msgs.msg import CollisionEvent, ControllerStatus, StateEstimate, TorqueCommand
 from flexarm_msgs.srv import SetSuspend
 
 NAN_POINT = (math.nan, math.nan)
-
-
-def build_model(cfg: ControllerConfig) -> Any:
-    """The flexarm_sim model the design uses (same parameters and modes as the estimator)."""
-    from flexarm_sim.core.model import FlexArmModel
-    from flexarm_sim.core.params import ParameterError, load_params
-
-    try:
-        params = load_params(cfg.arm_params_file) if cfg.arm_params_file else load_params()
-    except ParameterError as exc:
-        raise ConfigError("arm_params_file", str(exc)) from exc
-    return FlexArmModel(params, n_modes=cfg.n_modes)
 
 
 class SmcNode(Node):

@@ -320,3 +320,15 @@ def load_config(
             raise ConfigError(k, "unknown parameter")
         values[k] = v
     return validate(values)
+
+
+def build_model(cfg: ControllerConfig) -> Any:
+    """The flexarm_sim model the design uses (same parameters and modes as the estimator)."""
+    from flexarm_sim.core.model import FlexArmModel
+    from flexarm_sim.core.params import ParameterError, load_params
+
+    try:
+        params = load_params(cfg.arm_params_file) if cfg.arm_params_file else load_params()
+    except ParameterError as exc:
+        raise ConfigError("arm_params_file", str(exc)) from exc
+    return FlexArmModel(params, n_modes=cfg.n_modes)

@@ -1,13 +1,13 @@
 # Copyright 2026 flexarm developers
 # SPDX-License-Identifier: Apache-2.0
-"""``flexarm`` command line: launch, record, replay, plot, info."""
+"""``flexarm`` command line: launch, run (offline), record, replay, plot, info."""
 
 from __future__ import annotations
 
 import argparse
 import sys
 
-from flexarm_launch import launch
+from flexarm_launch import launch, runner
 
 
 def _forward(module: str, argv: list[str]) -> int:
@@ -32,6 +32,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="flexarm", description="flexarm: flexible two-link arm node graph")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     launch.add_parser(sub)
+    runner.add_parser(sub)
     for name, (_, helptext) in FORWARDED.items():
         sub.add_parser(name, help=helptext, add_help=False)
     args = parser.parse_args(argv)
