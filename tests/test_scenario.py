@@ -111,3 +111,44 @@ def test_obstacle_and_reaction_reach_the_nodes():
     assert p["smc"]["reaction"] == "retract"
     none = node_parameters(load(resolve_scenario("paper_collision")), autostart=False, min_subscribers=1)
     assert none["plant"]["obstacle_radius"] == 0.0 and none["smc"]["reaction"] == "suspend"
+
+
+TRUTH = ["truth.modes=6", "truth.perturb.youngs_modulus=0.05", "truth.perturb.tip_mass1=0.1"]
+
+
+def test_truth_model_is_seeded_reproducible_and_only_the_plants():
+    from flexarm_sim.core.params import load_params
+
+    nominal = load_params()
+    draws = []
+    for seed in (0, 0, 1):
+        sc = load(resolve_scenario("obstacle_link1"), [*TRUTH, f"seed={seed}"])
+        p = node_parameters(sc, autostart=True, min_subscribers=1)
+        assert p["plant"]["modes"] == 6 and p["ukf"]["modes"] == p["smc"]["modes"] == 2
+        assert not any(k.startswith("arm.") for k in (*p["ukf"], *p["smc"]))
+        e, m1 = p["plant"]["arm.youngs_modulus"], p["plant"]["arm.tip_mass1"]
+        assert abs(e / nominal.youngs_modulus - 1) <= 0.05 and abs(m1 / nominal.tip_mass1 - 1) <= 0.1
+        assert "arm.tip_mass2" not in p["plant"]  # only the keys named are perturbed
+        draws.append((e, m1))
+    assert draws[0] == draws[1]  # the same seed: the same plant
+    assert draws[0] != draws[2]  # another seed: another plant
+    # raw node parameters still win over the drawn ones
+    sc = load(resolve_scenario("obstacle_link1"), [*TRUTH, "parameters.plant.modes=4"])
+    assert node_parameters(sc, autostart=True, min_subscribers=1)["plant"]["modes"] == 4
+
+
+@pytest.mark.parametrize(
+    ("sets", "key"),
+    [
+        (["truth.modes=0"], "truth.modes"),
+        (["truth.perturb.young=0.1"], "truth.perturb.young"),
+        (["truth.perturb.dt=0.1"], "truth.perturb.dt"),
+        (["truth.perturb.tip_mass1=1.5"], "truth.perturb.tip_mass1"),
+        (["truth.perturb.tip_mass1=-0.1"], "truth.perturb.tip_mass1"),
+        (["truth.colour=red"], "truth.colour"),
+    ],
+)
+def test_bad_truth_names_the_key(sets, key):
+    with pytest.raises(ScenarioError) as err:
+        load(resolve_scenario("paper_collision"), sets)
+    assert str(err.value).startswith(key), str(err.value)

@@ -37,7 +37,7 @@ import yaml
 from flexarm_sim.plant_config import EXIT_OUT_OF_RANGE
 
 from flexarm_launch.processes import ProcessGroup
-from flexarm_launch.scenario import Scenario, ScenarioError, load
+from flexarm_launch.scenario import Scenario, ScenarioError, load, truth_parameters
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "config" / "scenarios"
 NODE_EXECUTABLES = {
@@ -115,6 +115,7 @@ def node_parameters(sc: Scenario, *, autostart: bool, min_subscribers: int) -> d
         # stamped for the next sample, would replace the real one. It stays armed, but
         # longer than the plant's command timeout, so a dead node is still reported.
         smc["watchdog_timeout"] = 5.0
+    plant.update(truth_parameters(d))  # a plant richer than the filter (scenario key truth)
     out = {"plant": plant, "ukf": ukf, "smc": smc}
     for node, over in d["parameters"].items():
         if node in out:

@@ -37,6 +37,7 @@ DEFAULTS: dict[str, Any] = {
     "collision": None,
     "obstacle": None,
     "reaction": "suspend",
+    "truth": None,
     "detector": {"method": "paper", "threshold": 1.0e-7, "false_alarm_probability": 1.0 / 3.6e6},
     "noise": {"process": True, "observation": True},
     "parameters": {"plant": {}, "ukf": {}, "smc": {}, "recorder": {}},
@@ -48,6 +49,38 @@ REACTIONS = ("suspend", "retract", "compliant")
 #: Keys of ``obstacle``: a fixed round post (flexarm_sim.core.contact.Obstacle); x, y are required,
 #: stiffness and damping default to the core's (filled in by ``obstacle_defaults``).
 OBSTACLE_KEYS = ("x", "y", "radius", "stiffness", "damping")
+
+
+#: Keys of ``truth``: the plant's own model when it must be richer than the filter's. ``modes``
+#: (N of the plant), ``substeps`` (RK4 sub-steps per sample; null: the stable number), ``perturb``
+#: (arm_params.yaml key -> f: the plant's value is nominal x (1 + u), u ~ U(-f, f) drawn from the
+#: scenario's seed). ukf and smc keep the nominal model.
+TRUTH_KEYS: dict[str, Any] = {"modes": None, "substeps": None, "perturb": {}}
+
+
+def truth_parameters(d: dict[str, Any]) -> dict[str, Any]:
+    """Plant parameters of a validated scenario's ``truth`` (``{}`` without one): modes, substeps, arm.*.
+
+    The perturbations are drawn once per run, reproducibly: a numpy Generator seeded with
+    (seed, "truth") draws u_key ~ U(-f, f) for the keys in sorted order.
+    """
+    import numpy as np
+    from flexarm_sim.core.params import load_params
+
+    tr = d.get("truth")
+    if not tr:
+        return {}
+    out: dict[str, Any] = {}
+    if tr["modes"] is not None:
+        out["modes"] = int(tr["modes"])
+    if tr["substeps"] is not None:
+        out["substeps"] = int(tr["substeps"])
+    nominal = load_params().as_dict()
+    rng = np.random.default_rng(np.random.SeedSequence([int(d["seed"]), 0x7472757468]))
+    for key in sorted(tr["perturb"]):
+        f = float(tr["perturb"][key])
+        out[f"arm.{key}"] = float(nominal[key] * (1.0 + rng.uniform(-f, f)))
+    return out
 
 
 def obstacle_defaults() -> dict[str, Any]:
@@ -99,6 +132,18 @@ def _merge(base: dict[str, Any], over: dict[str, Any], path: str = "") -> dict[s
                 out[key] = _merge(obstacle_defaults(), value, dotted + ".")
             else:
                 raise ScenarioError(f"{dotted}: must be a mapping {{{', '.join(OBSTACLE_KEYS)}}} or null")
+        elif key == "truth":
+            if value is None:
+                out[key] = None
+            elif isinstance(value, dict):
+                merged = _merge(TRUTH_KEYS, {k: v for k, v in value.items() if k != "perturb"}, dotted + ".")
+                pert = value.get("perturb", {})
+                if not isinstance(pert, dict):
+                    raise ScenarioError(f"{dotted}.perturb: must be a mapping of arm parameter -> fraction")
+                merged["perturb"] = dict(pert)
+                out[key] = merged
+            else:
+                raise ScenarioError(f"{dotted}: must be a mapping {{modes, substeps, perturb}} or null")
         elif key == "parameters":
             if not isinstance(value, dict):
                 raise ScenarioError(f"{dotted}: must be a mapping of node name -> parameters")
@@ -137,7 +182,7 @@ def apply_set(data: dict[str, Any], assignment: str) -> dict[str, Any]:
         if child is None:
             if part == "collision":
                 child = dict(COLLISION_KEYS)
-            elif part == "obstacle":
+            elif part in ("obstacle", "truth"):
                 child = {}
             else:
                 child = {}
@@ -241,6 +286,23 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
                 f"obstacle: the post at ({ob['x']}, {ob['y']}) m is out of the arm's reach "
                 f"L1 + L2 = {L1 + L2:.3f} m"
             )
+    tr = d["truth"]
+    if tr is not None:
+        from flexarm_sim.core.params import FIELD_NAMES
+
+        if tr["modes"] is not None:
+            _int("truth.modes", tr["modes"], 1, 12)
+        if tr["substeps"] is not None:
+            _int("truth.substeps", tr["substeps"], 1, 1000)
+        for key, f in tr["perturb"].items():
+            if key not in FIELD_NAMES or key in ("dt", "n_modes"):
+                raise ScenarioError(
+                    f"truth.perturb.{key}: unknown arm parameter (arm_params.yaml keys; dt and N are "
+                    "the scenario's dt and truth.modes)"
+                )
+            x = _num(d, f"truth.perturb.{key}", f, minimum=0.0)
+            if x >= 1.0:
+                raise ScenarioError(f"truth.perturb.{key}: a fraction in [0, 1), got {f!r}")
     if d["reaction"] not in REACTIONS:
         raise ScenarioError(f"reaction: must be one of {', '.join(REACTIONS)}, got {d['reaction']!r}")
     det = d["detector"]
