@@ -1,0 +1,265 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
+"""``flexarm campaign CAMPAIGN --out DIR [--scheduler ADDRESS] [--workers N] [--resume]``.
+
+Many offline runs (``flexarm run``'s runner: the graph's cores without middleware) on Dask
+distributed: an embedded ``LocalCluster`` (one single-threaded worker process per core, on
+127.0.0.1, no dashboard) or an existing cluster by scheduler address (``dask scheduler`` /
+``dask worker``, dask-jobqueue, Kubernetes). No home-made scheduler.
+
+Each finished run is appended to ``DIR/results.jsonl`` at once (one JSON object per run, its
+inputs and outcomes, flushed and fsynced), so ``--resume`` after Ctrl-C, a SIGKILL or a lost
+worker finishes the campaign with no run lost or counted twice (a torn last line is dropped
+and that run done again). ``DIR/summary.json``, ``DIR/report.md`` and PNGs are written at the
+end (:mod:`flexarm_launch.campaign_report`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from flexarm_launch.campaign_spec import CampaignError, RunSpec, expand, load_campaign, resolve_campaign
+
+RESULTS = "results.jsonl"
+DEFAULT_PAPER_EPSILON = 1e-7
+
+
+def _first_crossings(stat: np.ndarray, threshold: float, rearm: int) -> list[int]:
+    """Rising edges of stat > threshold, latched as the ukf node does (re-armed after ``rearm`` quiet)."""
+    out: list[int] = []
+    armed, quiet = True, 0
+    for k, s in enumerate(stat):
+        above = bool(np.isfinite(s) and s > threshold)
+        if armed and above:
+            out.append(k)
+            armed, quiet = False, 0
+        elif not armed:
+            quiet = 0 if above else quiet + 1
+            if quiet >= rearm:
+                armed = True
+    return out
+
+
+def evaluate_run(spec: RunSpec, detectors: list[str], window_s: float) -> dict[str, Any]:
+    """Run one campaign run offline and measure it against the plant's truth (a Dask task)."""
+    t0 = time.perf_counter()
+    out: dict[str, Any] = spec.inputs()
+    try:
+        from flexarm_estimator.core.detectors import nis_threshold
+        from flexarm_tools.summary import summarize
+
+        from flexarm_launch.runner import run_scenario
+        from flexarm_launch.scenario import validate
+
+        sc = validate(spec.scenario, source=f"run {spec.run_id}")
+        run = run_scenario(sc)
+        dt = float(sc["dt"])
+        det = sc["detector"]
+        thresholds = {
+            "paper": float(det["threshold"]) if det["method"] == "paper" else DEFAULT_PAPER_EPSILON,
+            "nis": run.threshold if det["method"] == "nis" else nis_threshold(det["false_alarm_probability"]),
+        }
+        stats = {"paper": run.r, "nis": run.nis}
+        rearm = max(1, round(0.2 / dt))
+        n = len(run.t_ns)
+        k_c = round(spec.time_s / dt) if spec.kind == "hit" else None
+        first_visible = n if k_c is None else min(n, k_c + 1)  # y(k_c + 1) is the first to show it
+        win = max(1, round(window_s / dt))
+        pre_s = first_visible * dt
+        out["duration_s"] = (n - 1) * dt
+        out["collision_free_time_s"] = pre_s
+        out["detectors"] = {}
+        for d in detectors:
+            s, th = np.asarray(stats[d]), thresholds[d]
+            cross = _first_crossings(s, th, rearm)
+            pre = [k for k in cross if k < first_visible]
+            post = [k for k in cross if k >= first_visible]
+            rec: dict[str, Any] = {
+                "threshold": th,
+                "false_alarms": len(pre),
+                "pre_max": float(np.nanmax(s[:first_visible])) if first_visible else None,
+            }
+            if k_c is not None:
+                rec["post_max"] = (
+                    float(np.nanmax(s[first_visible : first_visible + win])) if first_visible < n else None
+                )
+                k_d = post[0] if post and not pre else None
+                rec["detected"] = k_d is not None and (k_d - k_c) <= win
+                rec["delay_ms"] = None if k_d is None else 1e3 * (k_d - k_c) * dt
+            out["detectors"][d] = rec
+        summary = summarize(run.run_data())
+        out["selected_detector"] = det["method"]
+        ev = run.events[0] if run.events else None
+        if ev is not None and k_c is not None and ev["k"] >= first_visible:
+            out["isolation"] = {
+                "link_right": ev["link"] == spec.link,
+                "position_error_m": abs(ev["position"] - spec.position_m)
+                if math.isfinite(ev["position"])
+                else None,
+                "impulse_error_rel": abs(ev["impulse"] - spec.impulse_Ns) / abs(spec.impulse_Ns)
+                if math.isfinite(ev["impulse"]) and spec.impulse_Ns
+                else None,
+            }
+        hold = summary.get("hold") or {}
+        exc = summary.get("excursion") or {}
+        rng = summary.get("range") or {}
+        out["hold_error_mm"] = None if hold.get("max_error_m") is None else 1e3 * hold["max_error_m"]
+        out["max_excursion_mm"] = (
+            None if exc.get("max_from_impact_m") is None else 1e3 * exc["max_from_impact_m"]
+        )
+        out["deflection_peak"] = rng.get("deflection_ratio_peak")
+        out["stopped_by_range_check"] = run.stopped_by_range_check
+        out["controller_stopped"] = bool((summary.get("controller") or {}).get("stopped_time_s") is not None)
+    except Exception as exc:  # noqa: BLE001 - one bad run is recorded, not the campaign lost
+        out["error"] = f"{type(exc).__name__}: {exc}"
+    out["wall_s"] = time.perf_counter() - t0
+    return out
+
+
+def read_results(path: Path) -> list[dict[str, Any]]:
+    """The valid lines of results.jsonl, first occurrence of each run id (a torn last line is dropped)."""
+    if not path.is_file():
+        return []
+    seen: dict[int, dict[str, Any]] = {}
+    for line in path.read_text().splitlines():
+        try:
+            obj = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(obj, dict) and isinstance(obj.get("run_id"), int):
+            seen.setdefault(obj["run_id"], obj)
+    return [seen[k] for k in sorted(seen)]
+
+
+def _append(fh: Any, obj: dict[str, Any]) -> None:
+    fh.write(json.dumps(obj, default=float) + "\n")
+    fh.flush()
+    os.fsync(fh.fileno())
+
+
+class _Progress:
+    def __init__(self, total: int, done: int, stream: Any = sys.stderr) -> None:
+        self.total, self.done, self.stream, self.t0, self.start = total, done, stream, time.monotonic(), done
+
+    def update(self, n: int = 1) -> None:
+        self.done += n
+        el = time.monotonic() - self.t0
+        rate = (self.done - self.start) / el if el > 0 else 0.0
+        eta = (self.total - self.done) / rate if rate > 0 else math.inf
+        bar = "#" * int(30 * self.done / max(self.total, 1))
+        eta_s = f"{eta:.0f} s" if math.isfinite(eta) else "?"
+        self.stream.write(f"\r[{bar:<30}] {self.done}/{self.total} runs  {el:.0f} s  ETA {eta_s}   ")
+        self.stream.flush()
+
+
+def run_campaign(
+    c: dict[str, Any],
+    out_dir: Path,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    resume: bool = False,
+    window_s: float = 0.005,
+) -> list[dict[str, Any]]:
+    """Run every run of the campaign not yet in ``out_dir/results.jsonl``; return all results."""
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / RESULTS
+    done = read_results(path)
+    if done and not resume:
+        raise CampaignError(f"{path} holds {len(done)} runs: use --resume to finish it, or another --out")
+    tmp = path.with_suffix(".tmp")  # rewrite without torn or repeated lines, atomically
+    tmp.write_text("".join(json.dumps(r, default=float) + "\n" for r in done))
+    os.replace(tmp, path)
+    specs = expand(c)
+    have = {r["run_id"] for r in done}
+    todo = [s for s in specs if s.run_id not in have]
+    prog = _Progress(len(specs), len(have))
+    if not todo:
+        return read_results(path)
+    cluster = None
+    if scheduler is None:
+        n = int(workers or os.cpu_count() or 1)
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
+    client = Client(cluster if cluster is not None else scheduler)
+    try:
+        futures = [
+            client.submit(
+                evaluate_run, s, list(c["detectors"]), window_s, key=f"flexarm-run-{c['name']}-{s.run_id}"
+            )
+            for s in todo
+        ]
+        with open(path, "a", encoding="utf-8") as fh:
+            for fut in as_completed(futures):
+                _append(fh, fut.result())
+                prog.update()
+        sys.stderr.write("\n")
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return read_results(path)
+
+
+def run(args: argparse.Namespace) -> int:
+    """``flexarm campaign``: run (or finish) a campaign and write its report."""
+    from flexarm_launch.campaign_report import write_report
+
+    try:
+        c = load_campaign(resolve_campaign(args.campaign))
+    except CampaignError as exc:
+        print(f"flexarm campaign: invalid campaign: {exc}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    where = args.scheduler or f"LocalCluster, {args.workers or os.cpu_count()} workers on 127.0.0.1"
+    n = c["runs"] + c["collision_free_runs"]
+    print(f"flexarm campaign: {c['name']}: {n} runs of {c['base_path']} on {where}", file=sys.stderr)
+    try:
+        results = run_campaign(c, out, scheduler=args.scheduler, workers=args.workers, resume=args.resume)
+    except CampaignError as exc:
+        print(f"flexarm campaign: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"\nflexarm campaign: interrupted; finish it with --resume --out {out}", file=sys.stderr)
+        return 130
+    summary = write_report(c, results, out)
+    for d in c["detectors"]:
+        s = summary[d]
+        print(
+            f"{d}: detection {s['detection_rate']}, delay p50 {s['delay_ms_p50']} ms, false alarms "
+            f"{s['false_alarms']} ({s['false_alarms_per_hour']:.3g}/h)"
+        )
+    print(f"report: {out / 'report.md'}")
+    errors = [r for r in results if r.get("error")]
+    if errors:
+        print(f"flexarm campaign: {len(errors)} runs failed (see results.jsonl 'error')", file=sys.stderr)
+    return 0
+
+
+def add_parser(sub: Any) -> None:
+    """Register ``flexarm campaign``."""
+    p = sub.add_parser("campaign", help="many offline runs on Dask; results.jsonl, summary.json, report.md")
+    p.add_argument("campaign", help="campaign YAML or name in ros2_ws/config/campaigns")
+    p.add_argument("--out", required=True, metavar="DIR", help="results.jsonl, summary.json, report.md, PNGs")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler (tcp://host:port)")
+    p.add_argument("--workers", type=int, metavar="N", help="LocalCluster worker processes (default: cores)")
+    p.add_argument("--resume", action="store_true", help="finish the campaign in --out (no run twice)")
+    p.set_defaults(func=run)

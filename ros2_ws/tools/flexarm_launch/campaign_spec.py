@@ -1,0 +1,225 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
+"""Campaign files of ``flexarm campaign``: schema, validation naming the key, the runs they expand to.
+
+A campaign YAML (``ros2_ws/config/campaigns/``) names a ``base`` scenario and what to sample
+around it; every run is a scenario of its own (``RunSpec.scenario``), reproducible from the
+campaign seed and the run's id. Keys:
+
+* ``name``; ``base``: a scenario name or file; ``duration`` (s, null: the base's);
+* ``runs``: runs with one impulse hit; ``collision_free_runs``: runs without (false alarms);
+* ``seed``: campaign seed (run i uses plant seed ``seed * 100003 + i`` and draws its hit from
+  it); ``truth``: the scenario key ``truth`` (the plant richer than the filter) or null;
+* ``hits``: ``links`` (subset of [1, 2]), ``position`` [lo, hi] as a fraction of L_i, ``time``
+  [lo, hi] s, ``impulse`` [lo, hi] N s (magnitude; the sign is drawn too);
+* ``reaction``: the smc reaction; ``detector``: the detector whose events drive the reaction
+  (``nis`` | ``paper``); ``detectors``: the detectors evaluated side by side from the recorded
+  statistics (``paper``: r(k) > ε, ``nis``: NIS > its χ² threshold);
+* ``parameters``: raw node parameters as in a scenario.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from flexarm_launch.scenario import ScenarioError, link_extents, validate
+
+CAMPAIGN_DIR = Path(__file__).resolve().parents[2] / "config" / "campaigns"
+DETECTORS = ("paper", "nis")
+
+DEFAULTS: dict[str, Any] = {
+    "name": "campaign",
+    "base": "paper_collision",
+    "duration": None,
+    "runs": 20,
+    "collision_free_runs": 5,
+    "seed": 0,
+    "truth": None,
+    "hits": {"links": [1, 2], "position": [0.1, 1.0], "time": [0.5, 2.0], "impulse": [0.02, 0.2]},
+    "reaction": "suspend",
+    "detector": "nis",
+    "detectors": ["paper", "nis"],
+    "parameters": {"plant": {}, "ukf": {}, "smc": {}},
+}
+SEED_STRIDE = 100003
+
+
+class CampaignError(ValueError):
+    """A campaign file is invalid; the message starts with the dotted key at fault."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a campaign: its id, inputs, and the scenario mapping to run."""
+
+    run_id: int
+    kind: str  # "hit" or "free"
+    seed: int
+    link: int | None
+    position_m: float | None
+    time_s: float | None
+    impulse_Ns: float | None
+    scenario: dict[str, Any]
+
+    def inputs(self) -> dict[str, Any]:
+        """The run's inputs as JSON (results.jsonl)."""
+        return {
+            "run_id": self.run_id,
+            "kind": self.kind,
+            "seed": self.seed,
+            "link": self.link,
+            "position_m": self.position_m,
+            "time_s": self.time_s,
+            "impulse_Ns": self.impulse_Ns,
+        }
+
+
+def resolve_campaign(arg: str) -> Path:
+    """A path, or a bare name of a file in ``ros2_ws/config/campaigns`` (``mismatch``)."""
+    p = Path(arg)
+    if p.is_file():
+        return p
+    for cand in (CAMPAIGN_DIR / arg, CAMPAIGN_DIR / f"{arg}.yaml"):
+        if cand.is_file():
+            return cand
+    return p
+
+
+def _pair(key: str, v: Any, lo: float, hi: float | None = None) -> tuple[float, float]:
+    if not (isinstance(v, list | tuple) and len(v) == 2):
+        raise CampaignError(f"{key}: must be [lo, hi], got {v!r}")
+    a, b = (float(x) if isinstance(x, int | float) and not isinstance(x, bool) else math.nan for x in v)
+    if not (math.isfinite(a) and math.isfinite(b) and lo <= a <= b and (hi is None or b <= hi)):
+        rng = f"{lo} <= lo <= hi" + ("" if hi is None else f" <= {hi}")
+        raise CampaignError(f"{key}: must be [lo, hi] with {rng}, got {v!r}")
+    return a, b
+
+
+def _count(key: str, v: Any) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+        raise CampaignError(f"{key}: must be an integer >= 0, got {v!r}")
+    return v
+
+
+def load_campaign(path: str | Path) -> dict[str, Any]:
+    """Read and validate a campaign file; unknown keys are refused, naming the key."""
+    p = Path(path)
+    if not p.is_file():
+        raise CampaignError(f"{path}: no such campaign file")
+    try:
+        raw = yaml.safe_load(p.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise CampaignError(f"{path}: not valid YAML: {exc}") from None
+    return validate_campaign(raw)
+
+
+def validate_campaign(raw: Any) -> dict[str, Any]:
+    """Fill defaults and check every key (the base scenario and every sampled run validate too)."""
+    if not isinstance(raw, dict):
+        raise CampaignError("a campaign must be a YAML mapping")
+    c = copy.deepcopy(DEFAULTS)
+    for key, value in raw.items():
+        if key not in DEFAULTS:
+            raise CampaignError(f"{key}: unknown key (allowed: {', '.join(sorted(DEFAULTS))})")
+        if key == "hits":
+            if not isinstance(value, dict):
+                raise CampaignError("hits: must be a mapping {links, position, time, impulse}")
+            for k, v in value.items():
+                if k not in DEFAULTS["hits"]:
+                    raise CampaignError(f"hits.{k}: unknown key (allowed: {', '.join(DEFAULTS['hits'])})")
+                c["hits"][k] = v
+        elif key == "parameters":
+            if not isinstance(value, dict):
+                raise CampaignError("parameters: must be a mapping of node -> parameters")
+            for node, params in value.items():
+                if node not in DEFAULTS["parameters"] or not isinstance(params, dict):
+                    raise CampaignError(f"parameters.{node}: unknown node or not a mapping")
+                c["parameters"][node] = dict(params)
+        else:
+            c[key] = value
+    if not isinstance(c["name"], str) or not c["name"]:
+        raise CampaignError(f"name: must be a non-empty string, got {c['name']!r}")
+    c["runs"] = _count("runs", c["runs"])
+    c["collision_free_runs"] = _count("collision_free_runs", c["collision_free_runs"])
+    if c["runs"] + c["collision_free_runs"] == 0:
+        raise CampaignError("runs: the campaign has no run (runs + collision_free_runs = 0)")
+    c["seed"] = _count("seed", c["seed"])
+    links = c["hits"]["links"]
+    if not (
+        isinstance(links, list) and links and all(x in (1, 2) and not isinstance(x, bool) for x in links)
+    ):
+        raise CampaignError(f"hits.links: must be a non-empty list of 1 and/or 2, got {links!r}")
+    c["hits"]["position"] = _pair("hits.position", c["hits"]["position"], 1e-6, 1.0)
+    c["hits"]["time"] = _pair("hits.time", c["hits"]["time"], 0.0)
+    c["hits"]["impulse"] = _pair("hits.impulse", c["hits"]["impulse"], 0.0)
+    for key, allowed in (("detector", DETECTORS),):
+        if c[key] not in allowed:
+            raise CampaignError(f"{key}: must be one of {', '.join(allowed)}, got {c[key]!r}")
+    dets = c["detectors"]
+    if not (isinstance(dets, list) and dets and all(d in DETECTORS for d in dets)):
+        raise CampaignError(f"detectors: must be a non-empty list of {', '.join(DETECTORS)}, got {dets!r}")
+    from flexarm_launch.launch import resolve_scenario
+
+    base = resolve_scenario(str(c["base"]))
+    if not base.is_file():
+        raise CampaignError(f"base: no scenario {c['base']!r} (a file or a name in ros2_ws/config/scenarios)")
+    c["base_path"] = str(base)
+    try:
+        base_raw = yaml.safe_load(base.read_text()) or {}
+        c["base_scenario"] = _scenario_for(c, base_raw, seed=c["seed"], collision=None)
+        validate(c["base_scenario"], source=str(base))
+    except ScenarioError as exc:
+        raise CampaignError(f"base ({base.name}): {exc}") from None
+    t_end = float(validate(c["base_scenario"]).data["duration"])
+    if c["hits"]["time"][1] >= t_end:
+        raise CampaignError(f"hits.time: the hits must come before the end of the run ({t_end} s)")
+    return c
+
+
+def _scenario_for(c: dict[str, Any], base_raw: dict[str, Any], seed: int, collision: Any) -> dict[str, Any]:
+    sc = copy.deepcopy(base_raw)
+    sc["seed"] = int(seed)
+    sc["collision"] = collision
+    sc["truth"] = copy.deepcopy(c["truth"])
+    sc["reaction"] = c["reaction"]
+    if c["duration"] is not None:
+        sc["duration"] = c["duration"]
+    det = dict(sc.get("detector") or {})
+    if c["detector"] != det.get("method", "paper"):
+        det = {"method": c["detector"], "threshold": 1e-7 if c["detector"] == "paper" else None}
+    sc["detector"] = det
+    params = copy.deepcopy(sc.get("parameters") or {})
+    for node, over in c["parameters"].items():
+        params.setdefault(node, {}).update(over)
+    sc["parameters"] = params
+    return sc
+
+
+def expand(c: dict[str, Any]) -> list[RunSpec]:
+    """The campaign's runs: ``runs`` hit runs (ids 0..runs-1), then the collision-free ones."""
+    base_raw = c["base_scenario"]
+    L = link_extents()
+    out: list[RunSpec] = []
+    n_hit = c["runs"]
+    for i in range(n_hit + c["collision_free_runs"]):
+        seed = c["seed"] * SEED_STRIDE + i
+        if i < n_hit:
+            rng = np.random.default_rng(np.random.SeedSequence([c["seed"], i, 0x6869]))
+            link = int(rng.choice(c["hits"]["links"]))
+            x = float(rng.uniform(*c["hits"]["position"]) * L[link - 1])
+            t = float(np.round(rng.uniform(*c["hits"]["time"]), 3))
+            s0 = float(rng.uniform(*c["hits"]["impulse"]) * rng.choice([-1.0, 1.0]))
+            col = {"link": link, "position": x, "time": t, "impulse": s0}
+            out.append(RunSpec(i, "hit", seed, link, x, t, s0, _scenario_for(c, base_raw, seed, col)))
+        else:
+            out.append(
+                RunSpec(i, "free", seed, None, None, None, None, _scenario_for(c, base_raw, seed, None))
+            )
+    return out

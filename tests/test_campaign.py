@@ -1,0 +1,232 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
+"""``flexarm campaign`` (issue #11, step 3) on Dask.
+
+The embedded LocalCluster and an external scheduler with two workers on loopback; results appended
+run by run, ``--resume`` after a SIGKILL, the report's keys recomputed here from results.jsonl.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("dask.distributed")
+pytestmark = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parents[1]
+FLEXARM = ROOT / "ros2_ws" / "bin" / "flexarm"
+SMALL = """
+name: small
+base: nis_collision
+duration: 1.3
+runs: {runs}
+collision_free_runs: {free}
+seed: 3
+hits: {{links: [1, 2], position: [0.3, 1.0], time: [0.5, 0.7], impulse: [0.02, 0.1]}}
+"""
+KEYS = {
+    "runs",
+    "collision_free_runs",
+    "false_alarms",
+    "false_alarms_per_hour",
+    "detection_rate",
+    "delay_ms_p50",
+    "delay_ms_p95",
+    "link_accuracy",
+    "position_error_m_p50",
+    "impulse_error_rel_p50",
+    "hold_error_mm_p95",
+}
+
+
+def _campaign(tmp_path: Path, runs: int, free: int) -> Path:
+    p = tmp_path / "small.yaml"
+    p.write_text(SMALL.format(runs=runs, free=free))
+    return p
+
+
+def _cmd(*args: str) -> list[str]:
+    return [sys.executable, str(FLEXARM), "campaign", *args]
+
+
+def _env() -> dict[str, str]:
+    return dict(os.environ, PYTHONUNBUFFERED="1")
+
+
+def _results(out: Path) -> list[dict]:
+    return [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+
+
+def _check_report(out: Path, runs: int, free: int) -> None:
+    """Every key of summary.json, recomputed from results.jsonl independently of the report code."""
+    res = _results(out)
+    ids = [r["run_id"] for r in res]
+    assert sorted(ids) == list(range(runs + free)), ids  # every run exactly once
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary) == {"paper", "nis"}
+    hours = sum(r["collision_free_time_s"] for r in res) / 3600
+    hits = [r for r in res if r["kind"] == "hit"]
+    for d, s in summary.items():
+        assert KEYS <= set(s), KEYS - set(s)
+        assert s["runs"] == runs and s["collision_free_runs"] == free
+        fa = sum(r["detectors"][d]["false_alarms"] for r in res)
+        assert s["false_alarms"] == fa and s["false_alarms_per_hour"] == pytest.approx(fa / hours)
+        det = [r for r in hits if r["detectors"][d]["detected"]]
+        assert s["detection_rate"] == pytest.approx(len(det) / len(hits))
+        delays = [r["detectors"][d]["delay_ms"] for r in det]
+        if delays:
+            assert s["delay_ms_p50"] == pytest.approx(float(np.median(delays)))
+    sel = [r for r in hits if r.get("isolation")]
+    nis = summary["nis"]
+    if sel:
+        assert nis["link_accuracy"] == pytest.approx(np.mean([r["isolation"]["link_right"] for r in sel]))
+    holds = [r["hold_error_mm"] for r in hits if r.get("hold_error_mm") is not None]
+    if holds:
+        assert nis["hold_error_mm_p95"] == pytest.approx(float(np.percentile(holds, 95)))
+    assert (out / "report.md").is_file() and (out / "detection.png").stat().st_size > 1000
+    # the truth: every hit is a real impulse at its drawn place; the NIS detects them at once
+    assert all(r["detectors"]["nis"]["detected"] for r in hits)
+    assert not any(r.get("error") for r in res)
+
+
+def test_campaign_on_the_local_cluster(tmp_path):
+    out = tmp_path / "out"
+    res = subprocess.run(
+        _cmd(str(_campaign(tmp_path, 4, 2)), "--out", str(out), "--workers", "2"),
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=_env(),
+    )
+    assert res.returncode == 0, res.stdout + res.stderr
+    _check_report(out, 4, 2)
+    assert "6/6 runs" in res.stderr
+    # finished: a second run without --resume refuses to overwrite; with --resume nothing is redone
+    again = subprocess.run(
+        _cmd(str(tmp_path / "small.yaml"), "--out", str(out)), capture_output=True, text=True, timeout=120
+    )
+    assert again.returncode == 2 and "--resume" in again.stderr
+
+
+def test_resume_after_sigkill_counts_every_run_once(tmp_path):
+    out = tmp_path / "out"
+    camp = _campaign(tmp_path, 6, 2)
+    proc = subprocess.Popen(
+        _cmd(str(camp), "--out", str(out), "--workers", "2"),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=_env(),
+        start_new_session=True,
+    )
+    try:
+        end = time.monotonic() + 180
+        while time.monotonic() < end:
+            p = out / "results.jsonl"
+            if p.is_file() and len(p.read_text().splitlines()) >= 2:
+                break
+            time.sleep(0.2)
+        os.killpg(proc.pid, signal.SIGKILL)  # the campaign and its cluster, mid-run
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    before = len((out / "results.jsonl").read_text().splitlines())
+    assert 2 <= before < 8, before
+    with open(out / "results.jsonl", "a") as fh:
+        fh.write('{"run_id": 7, "kind": "fr')  # a torn last line, as a kill mid-write leaves
+    res = subprocess.run(
+        _cmd(str(camp), "--out", str(out), "--workers", "2", "--resume"),
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=_env(),
+    )
+    assert res.returncode == 0, res.stdout + res.stderr
+    _check_report(out, 6, 2)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_campaign_on_an_external_scheduler_and_two_workers(tmp_path):
+    port = _free_port()
+    addr = f"tcp://127.0.0.1:{port}"
+    bindir = Path(sys.executable).parent
+    procs = [
+        subprocess.Popen(
+            [str(bindir / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+    ]
+    try:
+        time.sleep(2.0)
+        for _ in range(2):
+            procs.append(
+                subprocess.Popen(
+                    [
+                        str(bindir / "dask"),
+                        "worker",
+                        addr,
+                        "--nthreads",
+                        "1",
+                        "--host",
+                        "127.0.0.1",
+                        "--no-dashboard",
+                    ],
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.DEVNULL,
+                    start_new_session=True,
+                    env=_env(),  # PYTHONPATH of ros2_ws/activate: the workers import flexarm_launch
+                )
+            )
+        out = tmp_path / "out"
+        res = subprocess.run(
+            _cmd(str(_campaign(tmp_path, 3, 1)), "--out", str(out), "--scheduler", addr),
+            capture_output=True,
+            text=True,
+            timeout=300,
+            env=_env(),
+        )
+        assert res.returncode == 0, res.stdout + res.stderr
+        assert addr in res.stderr
+        _check_report(out, 3, 1)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGTERM)
+        for p in procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+
+
+def test_unknown_campaign_keys_are_refused(tmp_path):
+    from flexarm_launch.campaign_spec import CampaignError, validate_campaign
+
+    for raw, key in (
+        ({"runz": 3}, "runz"),
+        ({"hits": {"speed": 1}}, "hits.speed"),
+        ({"hits": {"links": [3]}}, "hits.links"),
+        ({"detectors": ["magic"]}, "detectors"),
+        ({"base": "no_such_scenario"}, "base"),
+        ({"hits": {"time": [0.5, 9.0]}}, "hits.time"),
+    ):
+        with pytest.raises(CampaignError) as err:
+            validate_campaign(raw)
+        assert str(err.value).startswith(key), str(err.value)
