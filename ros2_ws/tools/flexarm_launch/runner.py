@@ -245,7 +245,8 @@ def run(args: argparse.Namespace) -> int:
     """``flexarm run``: print the launcher's summary of the offline run; exit 6 on a range stop."""
     from flexarm_tools.summary import summarize
 
-    from flexarm_launch.launch import resolve_scenario, summary_lines
+    from flexarm_launch.launch import resolve_scenario
+    from flexarm_launch.report_lines import summary_lines
     from flexarm_launch.scenario import ScenarioError, load
 
     try:
