@@ -113,8 +113,12 @@ def node_parameters(sc: Scenario, *, autostart: bool, min_subscribers: int) -> d
         # In lockstep the whole graph waits for each node in turn; a wall-clock liveness
         # watchdog of 20 ms would fire during any slow step and its zero-torque command,
         # stamped for the next sample, would replace the real one. It stays armed, but
-        # longer than the plant's command timeout, so a dead node is still reported.
-        smc["watchdog_timeout"] = 5.0
+        # longer than the plant's command timeout, so a dead node is still reported. The
+        # plant's own 2 s default was measured too short for the first sample on a loaded
+        # 2-core machine (no command for k = 0 within 2 s, issue #12); 8 s, and a dead node
+        # is reported by the launcher as soon as its process exits anyway.
+        plant["command_timeout"] = 8.0
+        smc["watchdog_timeout"] = 10.0
     plant.update(truth_parameters(d))  # a plant richer than the filter (scenario key truth)
     out = {"plant": plant, "ukf": ukf, "smc": smc}
     for node, over in d["parameters"].items():
