@@ -35,19 +35,11 @@ DEFAULT_PAPER_EPSILON = 1e-7
 
 
 def _first_crossings(stat: np.ndarray, threshold: float, rearm: int) -> list[int]:
-    """Rising edges of stat > threshold, latched as the ukf node does (re-armed after ``rearm`` quiet)."""
-    out: list[int] = []
-    armed, quiet = True, 0
-    for k, s in enumerate(stat):
-        above = bool(np.isfinite(s) and s > threshold)
-        if armed and above:
-            out.append(k)
-            armed, quiet = False, 0
-        elif not armed:
-            quiet = 0 if above else quiet + 1
-            if quiet >= rearm:
-                armed = True
-    return out
+    """Samples at which the ukf node's latched detector (its own LatchedThreshold) raises an event."""
+    from flexarm_estimator.core.detectors import LatchedThreshold
+
+    det = LatchedThreshold(threshold, rearm)
+    return [k for k, s in enumerate(stat) if det(s).event]
 
 
 def evaluate_run(spec: RunSpec, detectors: list[str], window_s: float) -> dict[str, Any]:
