@@ -43,6 +43,16 @@ def test_set_overrides_any_key():
     assert sc["collision"] is None
 
 
+def test_set_reads_exponent_numbers_as_numbers():
+    # YAML 1.1 (PyYAML) reads 1e-6 without a dot as a string; --set means the number
+    sc = load(
+        resolve_scenario("nis_collision"), ["parameters.ukf.strain_model_error=1e-6", "trajectory.D=5e-1"]
+    )
+    assert sc["parameters"]["ukf"]["strain_model_error"] == 1e-6 and sc["trajectory"]["D"] == 0.5
+    sc = load(resolve_scenario("nis_collision"), ["parameters.ukf.process_noise_states=rates"])
+    assert sc["parameters"]["ukf"]["process_noise_states"] == "rates"
+
+
 @pytest.mark.parametrize(
     ("sets", "key"),
     [

@@ -24,6 +24,15 @@
     # stable on a plant with N = 6 modes and perturbed E, tip masses (with all it diverges) (design.md)
     process_noise_states: all
     observation_noise: 1.0e-8     # V = v I_4 of eq. (29), output-unit^2 per sample (E = I)
+    # rad^2 added to V on the two strain channels: the strain of the modes the filter leaves out
+    # (beyond the paper; 0 = a plant with exactly N modes). `flexarm campaign --calibrate` measures it
+    # from collision-free runs of a richer plant (covariance matching) and writes it with the thresholds
+    strain_model_error: 0.0
+    # rad^2, the same from the first collision event on (until ukf/reset): an impact rings the left-out
+    # modes, whose structural damping is tiny (ring-down ~9 s), so from then on they dominate the strain
+    # innovations. Measured, plant N = 6, E +-5 %, tip masses +-10 %, 20 random hits (suspend): 0 -> 10..13
+    # of 20 holds end in a safety stop (hold p50 2-15 mm); 3e-7 -> 8; 1e-6 -> 2 (p50 1.0 mm); 3e-6 -> 1
+    strain_model_error_after_event: 0.0
     initial_theta1: 0.60          # rad: initial estimate, arm at rest (section 6.1)
     initial_theta2: -0.72         # rad
     initial_state: []             # full v0 in the order of eq. (11) (4N + 4 values); [] = at rest at the thetas above
@@ -53,6 +62,9 @@
     reopen_quiet_time: 0.02       # s
     reopen_factor: 100.0          # -, >= 1
     isolation: true               # GLR fit of link, position, impulse on each event (beyond the paper; ~ms per event)
+    # s: an output-error fit over this window after the event refines link, position and impulse
+    # (published on collision_isolation; 0 = off). Weighted with V above (core/isolation.py)
+    isolation_window: 0.03
 
     # --- robustness ---
     max_gap: 100                  # most missing sample intervals predicted across; a longer gap re-initialises

@@ -75,6 +75,8 @@ class UkfNode(Node):
 
         self.pub_est = self.create_publisher(StateEstimate, TOPICS["state_estimate"], DATA_QOS)
         self.pub_col = self.create_publisher(CollisionEvent, TOPICS["collision"], DATA_QOS)
+        # the refined isolation of the last event, isolation_window after it (core/isolation.py)
+        self.pub_iso = self.create_publisher(CollisionEvent, TOPICS["collision_isolation"], DATA_QOS)
         self.create_subscription(Strain, TOPICS["strain"], self._on_strain, DATA_QOS)
         self.create_subscription(JointState, TOPICS["potentiometer"], self._on_potentiometer, DATA_QOS)
         self.create_subscription(TorqueCommand, TOPICS["torque_command"], self._on_torque, DATA_QOS)
@@ -196,15 +198,38 @@ class UkfNode(Node):
                 ev.impulse = float(iso.impulse)
                 ev.estimated_time = ns_to_stamp(iso.onset)
             self.pub_col.publish(ev)
-            self.get_logger().info(
-                f"collision detected at t = {est.t_ns * 1e-9:.3f} s by '{mon.method}' "
-                f"(statistic {sel.statistic:.4g} > {sel.threshold:.4g}; r = {r.r:.4g}, NIS = {r.nis:.4g})"
-                + (
-                    ""
-                    if iso is None
-                    else f"; isolated: link {iso.link}, x = {iso.position:.3f} m, s = {iso.impulse:.3g} N s"
-                )
+            self._log_event(est, mon, sel, r, iso)
+        if est.refined_isolation is not None:
+            self._publish_refined(est, mon)
+
+    def _publish_refined(self, est: Any, mon: Any) -> None:
+        iso = est.refined_isolation
+        ev = CollisionEvent()
+        ev.header.stamp = ns_to_stamp(est.t_ns)  # the sample that completed the window
+        ev.header.frame_id = BASE_FRAME
+        ev.method = mon.method
+        ev.statistic = float(iso.llr)  # drop of the weighted residual cost of the fit
+        ev.threshold = float(iso.llr_other_link)  # the same for the best hypothesis on the other link
+        ev.link = int(iso.link)
+        ev.position = float(iso.position)
+        ev.impulse = float(iso.impulse)
+        ev.estimated_time = ns_to_stamp(iso.onset)
+        self.pub_iso.publish(ev)
+        self.get_logger().info(
+            f"collision isolated over {iso.window} samples: link {iso.link}, x = {iso.position:.3f} m, "
+            f"s = {iso.impulse:.3g} N s, onset t = {iso.onset * 1e-9:.3f} s"
+        )
+
+    def _log_event(self, est: Any, mon: Any, sel: Any, r: Any, iso: Any) -> None:
+        self.get_logger().info(
+            f"collision detected at t = {est.t_ns * 1e-9:.3f} s by '{mon.method}' "
+            f"(statistic {sel.statistic:.4g} > {sel.threshold:.4g}; r = {r.r:.4g}, NIS = {r.nis:.4g})"
+            + (
+                ""
+                if iso is None
+                else f"; isolated: link {iso.link}, x = {iso.position:.3f} m, s = {iso.impulse:.3g} N s"
             )
+        )
 
 
 def main(args: list[str] | None = None) -> int:

@@ -42,6 +42,7 @@ TOPICS: dict[str, str] = {
     "torque_command": "torque_command",
     "state_estimate": "state_estimate",
     "collision": "collision",
+    "collision_isolation": "collision_isolation",
     "ground_truth": "ground_truth",
     "reference": "reference",
     "controller_status": "controller_status",

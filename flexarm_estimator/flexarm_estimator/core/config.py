@@ -126,6 +126,8 @@ class UkfSettings:
     process_noise_intensity: float
     process_noise_states: str
     observation_noise: float
+    strain_model_error: float
+    strain_model_error_after_event: float
     initial_theta1: float
     initial_theta2: float
     initial_state: tuple[float, ...]
@@ -136,6 +138,7 @@ class UkfSettings:
     nis_threshold: float
     rearm_time: float
     isolation: bool
+    isolation_window: float
     event_covariance: dict[str, float]
     reopen_while_detected: bool
     reopen_quiet_time: float
@@ -201,6 +204,10 @@ def parse_settings(values: dict[str, Any]) -> UkfSettings:
         process_noise_intensity=W,
         process_noise_states=_choice("process_noise_states", v["process_noise_states"], PROCESS_NOISE_STATES),
         observation_noise=_positive("observation_noise", v["observation_noise"]),
+        strain_model_error=_nonnegative("strain_model_error", v["strain_model_error"]),
+        strain_model_error_after_event=_nonnegative(
+            "strain_model_error_after_event", v["strain_model_error_after_event"]
+        ),
         initial_theta1=_number("initial_theta1", v["initial_theta1"]),
         initial_theta2=_number("initial_theta2", v["initial_theta2"]),
         initial_state=init,
@@ -213,6 +220,7 @@ def parse_settings(values: dict[str, Any]) -> UkfSettings:
         nis_threshold=nis_thr,
         rearm_time=_positive("rearm_time", v["rearm_time"]),
         isolation=_boolean("isolation", v["isolation"]),
+        isolation_window=_nonnegative("isolation_window", v["isolation_window"]),
         event_covariance={
             k: _nonnegative(f"event_covariance.{k}", v[f"event_covariance.{k}"]) for k in EVENT_COV_KEYS
         },
@@ -284,11 +292,34 @@ def process_noise_covariance(s: UkfSettings, model: Any) -> np.ndarray:
     return np.diag(q)
 
 
+def observation_covariance(s: UkfSettings, after_event: bool = False) -> np.ndarray:
+    """V of eq. (29): v I_4 (E = I), plus ``strain_model_error`` on the two strain channels.
+
+    ``after_event``: with ``strain_model_error_after_event`` instead (from the first collision
+    event on, see ``CollisionEstimator``).
+
+    Beyond the paper. A filter of N modes per link leaves out the higher modes of a real beam
+    (eq. 8 truncated), and those show most in the root strain (their curvature there grows
+    with the mode number), far less in the joint angles. Treated as white measurement error
+    of the strain channels (the standard allowance for unmodelled dynamics, e.g. Simon,
+    *Optimal State Estimation*, 2006, §7.5 / Maybeck vol. 1, §6.6 "tuning for model
+    inadequacy") it keeps the NIS consistent and the closed loop on the estimate steady on a
+    plant with more modes and other parameters than the filter. ``flexarm campaign
+    --calibrate`` measures it from collision-free runs of the truth model by covariance
+    matching (Mehra 1972) and writes it with the thresholds.
+    """
+    V = s.observation_noise * np.eye(4)
+    extra = s.strain_model_error_after_event if after_event else s.strain_model_error
+    V[0, 0] += extra
+    V[1, 1] += extra
+    return V
+
+
 def build_estimator(s: UkfSettings, model: Any = None) -> CollisionEstimator:
-    """Model, UKF (eqs. 18-33) and detectors; Q_d per ``process_noise_covariance``, V = v I_4."""
+    """Model, UKF (eqs. 18-33) and detectors; Q_d and V as the two functions above build them."""
     model = build_model(s) if model is None else model
     Q = process_noise_covariance(s, model)
-    V = s.observation_noise * np.eye(4)
+    V = observation_covariance(s)
     ukf = FlexArmUKF(
         model,
         kappa=s.kappa,
@@ -307,7 +338,8 @@ def build_estimator(s: UkfSettings, model: Any = None) -> CollisionEstimator:
     )
     if s.nis_threshold > 0.0:
         monitor.nis.threshold = s.nis_threshold
-    isolator = ImpactIsolator(model) if s.isolation else None
+    window = round(s.isolation_window / float(model.dt))
+    isolator = ImpactIsolator(model, window=window, V=V) if s.isolation else None
     N = int(model.n_modes)
     ec = s.event_covariance
     event_cov = np.r_[
@@ -322,6 +354,11 @@ def build_estimator(s: UkfSettings, model: Any = None) -> CollisionEstimator:
         reopen_while_detected=s.reopen_while_detected,
         reopen_quiet=max(1, round(s.reopen_quiet_time / float(model.dt))),
         reopen_factor=s.reopen_factor,
+        event_observation_covariance=(
+            observation_covariance(s, after_event=True)
+            if s.strain_model_error_after_event != s.strain_model_error
+            else None
+        ),
     )
 
 
@@ -334,5 +371,6 @@ __all__ = [
     "initial_state",
     "load_defaults",
     "nis_threshold",
+    "observation_covariance",
     "parse_settings",
 ]

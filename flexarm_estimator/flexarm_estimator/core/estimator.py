@@ -32,6 +32,8 @@ class Estimate:
     step_time_us : wall time of predict + update + detectors, µs.
     restarted : the filter was re-initialised at this sample (first sample, reset, long gap, numerics).
     isolation : link, position, impulse and onset of a collision event (None otherwise or when off).
+    refined_isolation : the output-error fit over the isolator's window, at the sample that completes
+        the window after an event (None otherwise).
 
     """
 
@@ -42,6 +44,7 @@ class Estimate:
     step_time_us: float
     restarted: bool
     isolation: Isolation | None = None
+    refined_isolation: Isolation | None = None
 
 
 class CollisionEstimator:
@@ -79,6 +82,13 @@ class CollisionEstimator:
         defaults; re-opened until the detector re-arms 30 / 12 mm; re-trigger at 10 x the
         threshold 272 / 46 mm and a safety stop).
     reopen_quiet : samples (>= 1), reopen_factor : (>= 1) of the rule above.
+    event_observation_covariance : V of eq. (29) from the first collision event on, until a reset
+        (None: V stays). Beyond the paper: an impact excites every mode of the beams, the ones the
+        filter leaves out (eq. 8 truncated) too, and with their small structural damping
+        (Kelvin-Voigt: ζ ≈ 1.6e-4 at 113 Hz, a ring-down time of ~9 s) they ring for the rest
+        of the run in the root strain. The filter takes that as measurement error of the
+        strain channels from then on (``config.observation_covariance``); before it, free
+        motion excites them little, and the smaller V keeps the detector sensitive.
     """
 
     def __init__(
@@ -92,8 +102,13 @@ class CollisionEstimator:
         reopen_while_detected: bool = False,
         reopen_quiet: int = 20,
         reopen_factor: float = 100.0,
+        event_observation_covariance: np.ndarray | None = None,
     ) -> None:
         self.ukf = ukf
+        self._V_nominal = np.array(ukf.V, dtype=float)
+        self._V_event = (
+            None if event_observation_covariance is None else np.asarray(event_observation_covariance, float)
+        )
         self.event_covariance = (
             None
             if event_covariance is None or not np.any(event_covariance)
@@ -108,6 +123,7 @@ class CollisionEstimator:
         self.reopen_factor = float(reopen_factor)
         self.reopened_samples = 0
         self.isolator = isolator
+        self._refine: list[int] | None = None  # [event key, samples still to come] of a pending refine
         self.max_gap = int(max_gap)
         self.deadline_us = 1e6 * float(ukf.model.dt if deadline_s is None else deadline_s)
         self.samples_processed = 0
@@ -124,8 +140,10 @@ class CollisionEstimator:
     def reset(self) -> None:
         """Re-initialise v̂, P (to v̂0, P0) and re-arm the detectors; the next sample is update-only."""
         self.ukf.reset()
+        self.ukf.V = self._V_nominal.copy()
         self.monitor.reset()
         self._episode = self._latched = False
+        self._refine = None
         if self.isolator is not None:
             self.isolator.reset()
 
@@ -157,18 +175,28 @@ class CollisionEstimator:
                 self.ukf.reset()
                 return None
         mon = self.monitor(result.r, result.nis)
-        iso = None
+        iso = refined = None
         if self.isolator is not None:
             if restarted or len(sample.torques) != 1:
                 self.isolator.reset()  # the signature recursion needs consecutive samples
+                self._refine = None
             else:
                 self.isolator.set_torque(sample.torques[0])
             self.isolator.record(sample.t_ns, result)
+            if self._refine is not None:
+                self._refine[1] -= 1
+                if self._refine[1] <= 0:
+                    refined = self.isolator.refine(self._refine[0], self.ukf.V)
+                    self._refine = None
             if mon.event:
                 iso = self.isolator.isolate()
+                if self.isolator.window > 0:
+                    self._refine = [sample.t_ns, self.isolator.window]
         sel = mon.selected
         if mon.event:
             self._episode, self._quiet, self._latched = True, 0, True
+            if self._V_event is not None:
+                self.ukf.V = self._V_event.copy()  # the left-out modes ring from now on
         elif self._latched and self.monitor.selected_armed:
             self._latched = False  # the detector re-armed: the collision is over
         if not mon.event and self._latched and sel.statistic > self.reopen_factor * sel.threshold:
@@ -200,4 +228,5 @@ class CollisionEstimator:
             step_time_us=dt_us,
             restarted=restarted,
             isolation=iso,
+            refined_isolation=refined,
         )

@@ -20,6 +20,26 @@ the onset k_a (searched over the last few samples) with the largest l_h win.
 
 Its accuracy is limited by the few samples at hand when the event is published
 (measured in test_isolation.py); the estimate is reported, not acted on.
+
+**Refined isolation** (``refine``, a window of M samples after the event). The filter
+re-opens its covariance at the event (``event_covariance``), so its innovations stop
+carrying the impact after a sample or two: the GLR above cannot use more samples. The
+refinement is an output-error fit instead, independent of the filter's gain: from the
+estimate v̂(k_a−1 | k_a−1) just before the onset, the model is run open loop with the
+torques that were applied, once as is and once per hypothesis with the jump s·g_h,
+
+    y₀(k_a+m) = C F^m(v̂(k_a−1)),   G_h(m) = ∂/∂s C F^m(v̂(k_a−1) + s g_h)  (finite difference),
+
+and s is fitted to the measured y(k_a..k_a+M) by least squares weighted with V^{-1/2}
+(V: the filter's observation covariance, truncation allowance of the strain channels
+included, see ``config.observation_covariance``). Hypotheses on a grid of 32 positions per
+link and onsets k_d−j, j = 0..max_onset_lag; the residual cost is minimal at the
+winner, and a parabola through the costs of its two neighbours refines the position
+(the signature is interpolated linearly to it for ŝ). The weighting matters on a plant
+with more modes than the filter: the modes it leaves out dominate the strain response
+to an impulse (their curvature at the root is large), and with plain V they pull the fit
+off (measured, plant N = 6, E ±5 %, tip masses ±10 %: median position error 16 mm with
+V, 7 mm weighted; impulse 17 % / 8 %; the event-time GLR 5 cm and > 100 %).
 """
 
 from __future__ import annotations
@@ -40,7 +60,10 @@ class Isolation:
     link : 1 or 2; position : x_ci in m from the hub; impulse : ŝ (N·s, sign along
     the link's transverse direction); onset : stamp (the ``key`` passed to ``record``)
     of k_a, the sample whose state first holds the jump (t_c in (t_{k_a−1}, t_{k_a}]);
-    llr : l_h of the winner; llr_other_link : best l_h on the other link.
+    llr : l_h of the winner; llr_other_link : best l_h on the other link (for a refined fit:
+    the drop of the weighted residual cost, squared-norm units, of the winner and of the
+    best hypothesis on the other link). refined : from ``refine`` (the output-error fit over
+    ``window`` samples), not the event-time GLR.
     """
 
     link: int
@@ -49,6 +72,8 @@ class Isolation:
     onset: int
     llr: float
     llr_other_link: float
+    refined: bool = False
+    window: int = 0
 
 
 class ImpactIsolator:
@@ -59,21 +84,42 @@ class ImpactIsolator:
     model : FlexArmModel (``apply_impulse``, batched ``step``, ``C``, ``L1``, ``L2``).
     positions : number of grid positions per link (uniform on (0, L_i]).
     max_onset_lag : onsets k_a = k_d − 1 − j, j = 0..max_onset_lag, are tried.
-    history : number of updates kept.
+    history : number of updates kept (at least what ``window`` needs).
+    window : samples after the event used by ``refine`` (0: no refinement).
+    V : observation covariance (4, 4) weighting ``refine`` (default: identity).
+    refine_positions : grid positions per link of ``refine``.
 
     """
 
-    def __init__(self, model: Any, positions: int = 16, max_onset_lag: int = 2, history: int = 16) -> None:
+    def __init__(
+        self,
+        model: Any,
+        positions: int = 16,
+        max_onset_lag: int = 2,
+        history: int = 16,
+        window: int = 0,
+        V: np.ndarray | None = None,
+        refine_positions: int = 32,
+    ) -> None:
         self.model = model
         self.C = np.asarray(model.C, dtype=float)
         self.max_onset_lag = int(max_onset_lag)
-        grid = []
-        for link, reach in ((1, float(model.L1)), (2, float(model.L2))):
-            for x in np.linspace(reach / positions, reach, positions):
-                grid.append((link, float(x)))
-        self.grid = grid
-        self._links = np.array([g[0] for g in grid])
-        self._hist: deque[tuple[int, UpdateResult, np.ndarray]] = deque(maxlen=int(history))
+        self.window = max(0, int(window))
+        self.grid = self._grid(positions)
+        self._links = np.array([g[0] for g in self.grid])
+        self.refine_grid = self._grid(refine_positions)
+        Vm = np.eye(4) if V is None else np.asarray(V, dtype=float)
+        self._whiten = np.linalg.inv(np.linalg.cholesky(Vm))  # V^{-1/2} (lower Cholesky factor)
+        need = self.window + self.max_onset_lag + 2
+        self._hist: deque[tuple[int, UpdateResult, np.ndarray]] = deque(maxlen=max(int(history), need))
+
+    def _grid(self, positions: int) -> list[tuple[int, float]]:
+        model = self.model
+        return [
+            (link, float(x))
+            for link, reach in ((1, float(model.L1)), (2, float(model.L2)))
+            for x in np.linspace(reach / positions, reach, positions)
+        ]
 
     def reset(self) -> None:
         """Forget the history (after a filter reset)."""
@@ -89,17 +135,19 @@ class ImpactIsolator:
             k, res, _ = self._hist[-1]
             self._hist[-1] = (k, res, np.asarray(torque, dtype=float))
 
-    def unit_jumps(self, v: np.ndarray) -> np.ndarray:
+    def unit_jumps(self, v: np.ndarray, grid: list[tuple[int, float]] | None = None) -> np.ndarray:
         """State jumps g_h (H, n) of a unit impulse for every hypothesis: Δq̇ = M⁻¹ Jᵀ (eq. 5, design.md).
 
         Same as ``model.apply_impulse(v, link, x, 1) − v`` (test_isolation.py), with one mass matrix.
+        ``grid``: the hypotheses (default: the event-time grid).
         """
         model = self.model
+        grid = self.grid if grid is None else grid
         M = np.asarray(model.mass_matrix(v), dtype=float)
-        J = np.array([model.contact_jacobian(v, link, x) for link, x in self.grid])  # (H, n_q)
+        J = np.array([model.contact_jacobian(v, link, x) for link, x in grid])  # (H, n_q)
         dq = np.linalg.solve(M, J.T).T
         N2 = 2 * model.n_modes
-        E = np.zeros((len(self.grid), model.n_state))
+        E = np.zeros((len(grid), model.n_state))
         E[:, model.idx_du] = dq[:, :N2]
         E[:, model.idx_dtheta] = dq[:, N2:]
         return E
@@ -148,3 +196,71 @@ class ImpactIsolator:
         llr_h, h, s, onset, other = best
         link, x = self.grid[h]
         return Isolation(link=link, position=x, impulse=s, onset=onset, llr=llr_h, llr_other_link=other)
+
+    def refine(self, event_key: int, V: np.ndarray | None = None) -> Isolation | None:
+        """Output-error fit of link, position and impulse over the samples recorded since the event.
+
+        ``event_key``: the key of the sample at which the event fired (k_d); the history must
+        still hold k_d − max_onset_lag − 1 and every sample after it. None when it does not.
+        ``V``: the observation covariance that weights the fit (default: the constructor's).
+        """
+        whiten = self._whiten if V is None else np.linalg.inv(np.linalg.cholesky(np.asarray(V, float)))
+        hist = list(self._hist)
+        keys = [h[0] for h in hist]
+        if event_key not in keys:
+            return None
+        i_d = keys.index(int(event_key))
+        model, grid = self.model, self.refine_grid
+        links = np.array([g[0] for g in grid])
+        best: tuple | None = None
+        for lag in range(self.max_onset_lag + 1):
+            a = i_d - lag  # first sample whose measurement shows the jump
+            if a < 1 or a >= len(hist):
+                break
+            x0 = hist[a - 1][1].x  # v̂(k_a−1 | k_a−1), before the jump
+            E = self.unit_jumps(x0, grid)
+            scale = 1e-6 / np.maximum(np.max(np.abs(E), axis=1, keepdims=True), 1e-300)
+            X = np.vstack([x0[None, :], x0 + scale * E])
+            b, G = [], []
+            for j in range(a, len(hist)):
+                X = model.step(X, hist[j - 1][2])  # the torque applied over [t_{j−1}, t_j)
+                Y = X @ self.C.T
+                res = hist[j][1]
+                b.append(whiten @ (res.innovation + res.y_pred - Y[0]))  # y(k) − y₀(k)
+                G.append(((Y[1:] - Y[0]) / scale) @ whiten.T)
+            bv = np.concatenate(b)  # (4M,)
+            Gm = np.concatenate(G, axis=1)  # (H, 4M)
+            d = Gm @ bv
+            c = np.einsum("hi,hi->h", Gm, Gm)
+            gain = d * d / np.maximum(c, 1e-300)  # drop of the residual cost ‖b − s G‖²
+            h = int(np.argmax(gain))
+            if best is None or gain[h] > best[0]:
+                best = (float(gain[h]), lag, h, a, gain, Gm, bv)
+        if best is None:
+            return None
+        g_h, lag, h, a, gain, Gm, bv = best
+        link = grid[h][0]
+        x, G = grid[h][1], Gm[h]
+        same = np.flatnonzero(links == link)
+        j = int(np.flatnonzero(same == h)[0])
+        if 0 < j < len(same) - 1:  # parabola through the costs of the neighbours
+            gl, gc, gr = gain[same[j - 1]], gain[h], gain[same[j + 1]]
+            den = gl - 2.0 * gc + gr
+            if den < 0.0:
+                t = float(np.clip(0.5 * (gl - gr) / den, -0.5, 0.5))
+                xn = grid[same[j + 1 if t > 0 else j - 1]][1]
+                Gn = Gm[same[j + 1 if t > 0 else j - 1]]
+                x = x + abs(t) * (xn - x)
+                G = (1.0 - abs(t)) * G + abs(t) * Gn
+        s = float(G @ bv / max(float(G @ G), 1e-300))
+        other = gain[links != link]
+        return Isolation(
+            link=link,
+            position=float(x),
+            impulse=s,
+            onset=hist[a - 1][0],  # as ``isolate``: the jump lands on v̂ of this sample
+            llr=g_h,
+            llr_other_link=float(other.max()),
+            refined=True,
+            window=len(hist) - 1 - i_d,
+        )

@@ -17,6 +17,7 @@ end (:mod:`flexarm_launch.campaign_report`).
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import logging
 import math
@@ -31,7 +32,6 @@ import numpy as np
 from flexarm_launch.campaign_spec import CampaignError, RunSpec, expand, load_campaign, resolve_campaign
 
 RESULTS = "results.jsonl"
-DEFAULT_PAPER_EPSILON = 1e-7
 
 
 def _first_crossings(stat: np.ndarray, threshold: float, rearm: int) -> list[int]:
@@ -42,12 +42,33 @@ def _first_crossings(stat: np.ndarray, threshold: float, rearm: int) -> list[int
     return [k for k, s in enumerate(stat) if det(s).event]
 
 
+def _isolation(ev: dict[str, Any] | None, spec: RunSpec) -> dict[str, Any] | None:
+    if ev is None:
+        return None
+    pos, imp = ev["position"], ev.get("impulse", math.nan)
+    return {
+        "link": ev["link"],
+        "link_right": ev["link"] == spec.link,
+        "position_error_m": abs(pos - spec.position_m) if math.isfinite(pos) else None,
+        "impulse_error_rel": abs(imp - spec.impulse_Ns) / abs(spec.impulse_Ns)
+        if spec.impulse_Ns and math.isfinite(imp)
+        else None,
+    }
+
+
 def evaluate_run(spec: RunSpec, detectors: list[str], window_s: float) -> dict[str, Any]:
-    """Run one campaign run offline and measure it against the plant's truth (a Dask task)."""
+    """Run one campaign run offline and measure it against the plant's truth (a Dask task).
+
+    Hits: the impact is between samples k_c and k_c + 1 (k_c = round(t_c / Δt)), y(k_c + 1) is
+    the first sample to show it. Obstacle runs: the first sample with a true contact force is
+    k_c + 1 (the contact began in that interval); a run whose arm never touched the post counts
+    as collision-free (``contact: false``). A detection counts within ``window_s`` of k_c and
+    only without a false alarm before it. Isolation is the refined fit (``collision_isolation``)
+    when there is one, else the event's own estimate (both are kept).
+    """
     t0 = time.perf_counter()
     out: dict[str, Any] = spec.inputs()
     try:
-        from flexarm_estimator.core.detectors import nis_threshold
         from flexarm_tools.summary import summarize
 
         from flexarm_launch.runner import run_scenario
@@ -57,22 +78,26 @@ def evaluate_run(spec: RunSpec, detectors: list[str], window_s: float) -> dict[s
         run = run_scenario(sc)
         dt = float(sc["dt"])
         det = sc["detector"]
-        thresholds = {
-            "paper": float(det["threshold"]) if det["method"] == "paper" else DEFAULT_PAPER_EPSILON,
-            "nis": run.threshold if det["method"] == "nis" else nis_threshold(det["false_alarm_probability"]),
-        }
         stats = {"paper": run.r, "nis": run.nis}
         rearm = max(1, round(0.2 / dt))
         n = len(run.t_ns)
-        k_c = round(spec.time_s / dt) if spec.kind == "hit" else None
+        k_c: int | None = None
+        if spec.kind == "hit":
+            k_c = round(spec.time_s / dt)
+        elif spec.kind == "obstacle":
+            on = np.flatnonzero(run.contact_force > 0.0)
+            out["contact"] = bool(len(on))
+            if len(on):
+                k_c = int(on[0]) - 1
+                out["contact_time_s"] = float(on[0] * dt)
+                out["contact_force_max_N"] = float(run.contact_force.max())
         first_visible = n if k_c is None else min(n, k_c + 1)  # y(k_c + 1) is the first to show it
         win = max(1, round(window_s / dt))
-        pre_s = first_visible * dt
         out["duration_s"] = (n - 1) * dt
-        out["collision_free_time_s"] = pre_s
+        out["collision_free_time_s"] = first_visible * dt
         out["detectors"] = {}
         for d in detectors:
-            s, th = np.asarray(stats[d]), thresholds[d]
+            s, th = np.asarray(stats[d]), float(run.thresholds[d])
             cross = _first_crossings(s, th, rearm)
             pre = [k for k in cross if k < first_visible]
             post = [k for k in cross if k >= first_visible]
@@ -93,15 +118,9 @@ def evaluate_run(spec: RunSpec, detectors: list[str], window_s: float) -> dict[s
         out["selected_detector"] = det["method"]
         ev = run.events[0] if run.events else None
         if ev is not None and k_c is not None and ev["k"] >= first_visible:
-            out["isolation"] = {
-                "link_right": ev["link"] == spec.link,
-                "position_error_m": abs(ev["position"] - spec.position_m)
-                if math.isfinite(ev["position"])
-                else None,
-                "impulse_error_rel": abs(ev["impulse"] - spec.impulse_Ns) / abs(spec.impulse_Ns)
-                if math.isfinite(ev["impulse"]) and spec.impulse_Ns
-                else None,
-            }
+            out["isolation_event"] = _isolation(ev, spec)
+            out["isolation"] = _isolation(ev.get("refined"), spec) or out["isolation_event"]
+            out["isolation_refined"] = ev.get("refined") is not None
         hold = summary.get("hold") or {}
         exc = summary.get("excursion") or {}
         rng = summary.get("range") or {}
@@ -110,6 +129,7 @@ def evaluate_run(spec: RunSpec, detectors: list[str], window_s: float) -> dict[s
             None if exc.get("max_from_impact_m") is None else 1e3 * exc["max_from_impact_m"]
         )
         out["deflection_peak"] = rng.get("deflection_ratio_peak")
+        out["stress_peak_Pa"] = rng.get("bending_stress_peak_Pa")
         out["stopped_by_range_check"] = run.stopped_by_range_check
         out["controller_stopped"] = bool((summary.get("controller") or {}).get("stopped_time_s") is not None)
     except Exception as exc:  # noqa: BLE001 - one bad run is recorded, not the campaign lost
@@ -162,23 +182,38 @@ def run_campaign(
     workers: int | None = None,
     resume: bool = False,
     window_s: float = 0.005,
+    calibrate: bool = False,
 ) -> list[dict[str, Any]]:
-    """Run every run of the campaign not yet in ``out_dir/results.jsonl``; return all results."""
+    """Run every run of the campaign not yet in ``out_dir/results.jsonl``; return all results.
+
+    ``calibrate``: first run the calibration (``campaign_calibrate``) unless ``out_dir`` already
+    holds one; an existing ``calibration.yaml`` in ``out_dir`` is applied to every run (so a
+    resumed campaign runs as it started).
+    """
     from dask.distributed import Client, LocalCluster, as_completed
+
+    from flexarm_launch.campaign_calibrate import CALIBRATION_YAML, load_calibration
+    from flexarm_launch.campaign_calibrate import calibrate as run_calibration
 
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / RESULTS
     done = read_results(path)
     if done and not resume:
         raise CampaignError(f"{path} holds {len(done)} runs: use --resume to finish it, or another --out")
+    cal_file = out_dir / CALIBRATION_YAML
+    if calibrate and done and not cal_file.is_file():
+        raise CampaignError(f"{path} holds runs made without a calibration: --calibrate needs a new --out")
     tmp = path.with_suffix(".tmp")  # rewrite without torn or repeated lines, atomically
     tmp.write_text("".join(json.dumps(r, default=float) + "\n" for r in done))
     os.replace(tmp, path)
+    c = copy.deepcopy(c)
+    if cal_file.is_file():
+        c["parameters"]["ukf"].update(load_calibration(cal_file))
     specs = expand(c)
     have = {r["run_id"] for r in done}
     todo = [s for s in specs if s.run_id not in have]
     prog = _Progress(len(specs), len(have))
-    if not todo:
+    if not todo and not (calibrate and not cal_file.is_file()):
         return read_results(path)
     cluster = None
     if scheduler is None:
@@ -193,6 +228,16 @@ def run_campaign(
         )
     client = Client(cluster if cluster is not None else scheduler)
     try:
+        if calibrate and not cal_file.is_file():
+            cal = run_calibration(c, out_dir, client, log=lambda m, end="\n": sys.stderr.write(m + end))
+            c["parameters"]["ukf"].update(cal["parameters"])
+            specs = expand(c)
+            todo = [s for s in specs if s.run_id not in have]
+            sys.stderr.write(
+                "calibration: "
+                + ", ".join(f"{k} = {v:.4g}" for k, v in cal["parameters"].items())
+                + f" -> {cal_file}\n"
+            )
         futures = [
             client.submit(
                 evaluate_run, s, list(c["detectors"]), window_s, key=f"flexarm-run-{c['name']}-{s.run_id}"
@@ -225,14 +270,25 @@ def run(args: argparse.Namespace) -> int:
     n = c["runs"] + c["collision_free_runs"]
     print(f"flexarm campaign: {c['name']}: {n} runs of {c['base_path']} on {where}", file=sys.stderr)
     try:
-        results = run_campaign(c, out, scheduler=args.scheduler, workers=args.workers, resume=args.resume)
+        results = run_campaign(
+            c,
+            out,
+            scheduler=args.scheduler,
+            workers=args.workers,
+            resume=args.resume,
+            calibrate=args.calibrate,
+        )
     except CampaignError as exc:
         print(f"flexarm campaign: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"\nflexarm campaign: interrupted; finish it with --resume --out {out}", file=sys.stderr)
         return 130
-    summary = write_report(c, results, out)
+    from flexarm_launch.campaign_calibrate import CALIBRATION_JSON
+
+    cal_json = out / CALIBRATION_JSON
+    calibration = json.loads(cal_json.read_text()) if cal_json.is_file() else None
+    summary = write_report(c, results, out, calibration)
     for d in c["detectors"]:
         s = summary[d]
         print(
@@ -254,4 +310,10 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler (tcp://host:port)")
     p.add_argument("--workers", type=int, metavar="N", help="LocalCluster worker processes (default: cores)")
     p.add_argument("--resume", action="store_true", help="finish the campaign in --out (no run twice)")
+    p.add_argument(
+        "--calibrate",
+        action="store_true",
+        help="first set the detector thresholds (and the strain model error) from collision-free runs of the "
+        "truth model; writes DIR/calibration.yaml (ukf parameters) and applies it to every run",
+    )
     p.set_defaults(func=run)

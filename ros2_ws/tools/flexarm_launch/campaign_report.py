@@ -14,7 +14,17 @@ Per detector (``summary.json``: ``{"nis": {...}, "paper": {...}}``):
   ``impulse_error_rel_p50``; ``hold_error_mm_p95`` (against the true tip at the impact) and the
   largest excursion, for the selected detector (the one whose events drive the reaction);
 * ``roc``: the threshold swept offline over the recorded statistics (no re-run): detection
-  probability (window maximum above it) against false alarms per run (pre-impact maximum).
+  probability (window maximum above it) against false alarms per run (pre-impact maximum);
+* ``detection_by_impulse``: per link, the detection rate in 8 bins of |impulse|, and
+  ``smallest_detectable_impulse_Ns``: per link the lower edge of the lowest bin from which on
+  every bin has >= 95 % of its hits detected (None: no such bin);
+* ``price`` (with a calibration): per false-alarm rate of the calibration's tail fit, its
+  threshold and the smallest detectable impulse per link at it (offline, from the recorded
+  window and pre-impact maxima);
+* ``obstacles``: the obstacle runs (contact with a post): runs, runs with contact, detection
+  rate and delays from the first true contact, link right, position error, hold error;
+* ``range``: the runs' peak beam deflection (p95, max; share beyond 5 % of l_i), peak bending
+  stress, range stops — the figures that say whether the runs are evidence at all.
 """
 
 from __future__ import annotations
@@ -42,10 +52,95 @@ def poisson_interval(n: int, exposure: float, level: float = 0.95) -> tuple[floa
     return float(lo / exposure), float(hi / exposure)
 
 
-def summarize_campaign(results: list[dict[str, Any]], detectors: list[str]) -> dict[str, Any]:
+DETECTION_TARGET = 0.95
+IMPULSE_BINS = 8
+
+
+def _detected_at(r: dict[str, Any], d: str, level: float) -> bool:
+    """Whether the run's hit is detected within the window at ``level`` (no false alarm before)."""
+    rec = r["detectors"][d]
+    pre, post = rec["pre_max"], rec.get("post_max")
+    return post is not None and post > level and not (pre is not None and pre > level)
+
+
+def detection_by_impulse(hits: list[dict[str, Any]], detected: list[bool]) -> dict[str, Any]:
+    """Per link: detection rate in IMPULSE_BINS bins of |impulse| and the smallest detectable impulse."""
+    out: dict[str, Any] = {}
+    if not hits:
+        return out
+    imp_all = np.array([abs(r["impulse_Ns"]) for r in hits])
+    edges = np.linspace(imp_all.min(), imp_all.max() + 1e-12, IMPULSE_BINS + 1)
+    for link in sorted({int(r["link"]) for r in hits}):
+        sel = [i for i, r in enumerate(hits) if int(r["link"]) == link]
+        imp = imp_all[sel]
+        det = np.array([detected[i] for i in sel], dtype=float)
+        idx = np.clip(np.digitize(imp, edges) - 1, 0, IMPULSE_BINS - 1)
+        n = [int(np.sum(idx == b)) for b in range(IMPULSE_BINS)]
+        rate = [float(det[idx == b].mean()) if n[b] else None for b in range(IMPULSE_BINS)]
+        smallest = None
+        for b in range(IMPULSE_BINS - 1, -1, -1):
+            if rate[b] is None:
+                continue
+            if rate[b] < DETECTION_TARGET:
+                break
+            smallest = float(edges[b])
+        out[str(link)] = {
+            "edges_Ns": [float(e) for e in edges],
+            "hits": n,
+            "rate": rate,
+            "smallest_detectable_impulse_Ns": smallest,
+        }
+    return out
+
+
+def _obstacles(obs: list[dict[str, Any]], d: str) -> dict[str, Any] | None:
+    if not obs:
+        return None
+    touched = [r for r in obs if r.get("contact")]
+    det = [r for r in touched if r["detectors"][d]["detected"]]
+    iso = [r["isolation"] for r in touched if r.get("selected_detector") == d and r.get("isolation")]
+    held = [r for r in touched if r.get("selected_detector") == d]
+    return {
+        "runs": len(obs),
+        "runs_with_contact": len(touched),
+        "detection_rate": len(det) / len(touched) if touched else None,
+        "delay_ms_p50": _p([r["detectors"][d]["delay_ms"] for r in det], 50),
+        "delay_ms_p95": _p([r["detectors"][d]["delay_ms"] for r in det], 95),
+        "link_accuracy": (sum(bool(i["link_right"]) for i in iso) / len(iso)) if iso else None,
+        "position_error_m_p50": _p([i["position_error_m"] for i in iso], 50),
+        "hold_error_mm_p95": _p([r.get("hold_error_mm") for r in held], 95),
+        "contact_force_N_max": max((r.get("contact_force_max_N") or 0.0 for r in touched), default=None),
+    }
+
+
+def _peak(x: Any) -> float | None:
+    """The largest of a per-beam value (a list) or the value itself."""
+    if x is None:
+        return None
+    vals = [float(v) for v in (x if isinstance(x, list | tuple) else [x]) if v is not None]
+    return max(vals) if vals else None
+
+
+def _range(ok: list[dict[str, Any]]) -> dict[str, Any]:
+    defl = [p for p in (_peak(r.get("deflection_peak")) for r in ok) if p is not None]
+    stress = [p for p in (_peak(r.get("stress_peak_Pa")) for r in ok) if p is not None]
+    return {
+        "deflection_peak_p95": _p(defl, 95),
+        "deflection_peak_max": max(defl, default=None),
+        "share_beyond_5_percent": (sum(x > 0.05 for x in defl) / len(defl)) if defl else None,
+        "bending_stress_peak_Pa_max": max(stress, default=None),
+        "range_stops": sum(1 for r in ok if r.get("stopped_by_range_check")),
+        "safety_stops": sum(1 for r in ok if r.get("controller_stopped")),
+    }
+
+
+def summarize_campaign(
+    results: list[dict[str, Any]], detectors: list[str], calibration: dict[str, Any] | None = None
+) -> dict[str, Any]:
     """The per-detector figures (module docstring) of the valid runs of ``results``."""
     ok = [r for r in results if not r.get("error")]
     hits = [r for r in ok if r["kind"] == "hit"]
+    obs = [r for r in ok if r["kind"] == "obstacle"]
     free = [r for r in ok if r["kind"] == "free"]
     hours = sum(float(r["collision_free_time_s"]) for r in ok) / 3600.0
     out: dict[str, Any] = {}
@@ -84,6 +179,28 @@ def summarize_campaign(results: list[dict[str, Any]], detectors: list[str]) -> d
                 "false_alarm_fraction": [float(np.mean(pre > t)) if len(pre) else None for t in ths],
             },
         }
+        by_imp = detection_by_impulse(hits, [bool(r["detectors"][d]["detected"]) for r in hits])
+        out[d]["detection_by_impulse"] = by_imp
+        out[d]["smallest_detectable_impulse_Ns"] = {
+            k: v["smallest_detectable_impulse_Ns"] for k, v in by_imp.items()
+        }
+        out[d]["calibrated"] = calibration is not None
+        if calibration is not None and d in calibration.get("price", {}):
+            price = []
+            for rate, level in calibration["price"][d].items():
+                bi = detection_by_impulse(hits, [_detected_at(r, d, float(level)) for r in hits])
+                price.append(
+                    {
+                        "false_alarms_per_hour": float(rate),
+                        "threshold": float(level),
+                        "smallest_detectable_impulse_Ns": {
+                            k: v["smallest_detectable_impulse_Ns"] for k, v in bi.items()
+                        },
+                    }
+                )
+            out[d]["price"] = price
+        out[d]["obstacles"] = _obstacles(obs, d)
+        out[d]["range"] = _range(ok)
     return out
 
 
@@ -91,23 +208,25 @@ def _figures(results: list[dict[str, Any]], summary: dict[str, Any], out: Path) 
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    hits = [r for r in results if not r.get("error") and r["kind"] == "hit"]
     paths = []
     fig = Figure(figsize=(10, 4))
     FigureCanvasAgg(fig)
     ax1, ax2 = fig.subplots(1, 2)
     for d, s in summary.items():
-        imp = np.array([abs(r["impulse_Ns"]) for r in hits])
-        det = np.array([r["detectors"][d]["detected"] for r in hits], dtype=float)
-        if len(imp):
-            edges = np.linspace(imp.min(), imp.max() + 1e-12, 6)
-            idx = np.clip(np.digitize(imp, edges) - 1, 0, 4)
-            rate = [det[idx == i].mean() if np.any(idx == i) else np.nan for i in range(5)]
-            ax1.plot(0.5 * (edges[1:] + edges[:-1]), rate, "o-", label=d)
+        for link, b in s["detection_by_impulse"].items():
+            e = np.array(b["edges_Ns"])
+            rate = [np.nan if x is None else x for x in b["rate"]]
+            ax1.plot(0.5 * (e[1:] + e[:-1]), rate, "o-", label=f"{d}, link {link}")
         roc = s["roc"]
         ax2.plot(roc["false_alarm_fraction"], roc["detection_probability"], "-", label=d)
+    ax1.axhline(DETECTION_TARGET, color="0.5", lw=0.8, ls=":")
     ax1.set(xlabel="|impulse| (N s)", ylabel="detected within the window", ylim=(-0.05, 1.05))
-    ax2.set(xlabel="false alarms per run (pre-impact max > threshold)", ylabel="detection probability")
+    ax2.set(
+        xlabel="false alarms per run (pre-impact max > threshold)",
+        ylabel="detection probability",
+        xscale="symlog",
+        xlim=(0, 1),
+    )
     for ax in (ax1, ax2):
         ax.grid(True, alpha=0.3)
         ax.legend()
@@ -118,9 +237,11 @@ def _figures(results: list[dict[str, Any]], summary: dict[str, Any], out: Path) 
     return paths
 
 
-def write_report(c: dict[str, Any], results: list[dict[str, Any]], out: Path) -> dict[str, Any]:
+def write_report(
+    c: dict[str, Any], results: list[dict[str, Any]], out: Path, calibration: dict[str, Any] | None = None
+) -> dict[str, Any]:
     """Write summary.json, report.md and the PNGs for a campaign's results; return the summary."""
-    summary = summarize_campaign(results, list(c["detectors"]))
+    summary = summarize_campaign(results, list(c["detectors"]), calibration)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
     figs = _figures(results, summary, out)
     lines = [
@@ -147,6 +268,69 @@ def write_report(c: dict[str, Any], results: list[dict[str, Any]], out: Path) ->
             f"{f(lo)}–{f(hi)}) | {f(s['link_accuracy'])} | {f(s['position_error_m_p50'])} | "
             f"{f(s['impulse_error_rel_p50'])} | {f(s['hold_error_mm_p95'])} |"
         )
+    lines += [
+        "",
+        "Smallest detectable impulse (>= 95 % detected within the window in its bin and every bin above):",
+        "",
+    ]
+    for d, s in summary.items():
+        sd = s["smallest_detectable_impulse_Ns"]
+        lines.append(f"- {d}: " + ", ".join(f"link {k}: {f(v)} N s" for k, v in sd.items()))
+    if calibration is not None:
+        p = calibration["parameters"]
+        lines += [
+            "",
+            f"## Calibration ({calibration['runs']} collision-free runs, "
+            f"{60 * calibration['hours']:.1f} min of "
+            "motion of the truth model, seeds of their own)",
+            "",
+            "Written to `calibration.yaml` (ukf parameters): "
+            + ", ".join(f"`{k}` = {f(v, '.4g')}" for k, v in p.items())
+            + ". Events at these thresholds in the calibration runs themselves: "
+            + ", ".join(f"{k} {v}" for k, v in calibration["events_at_threshold_in_calibration_runs"].items())
+            + ".",
+            "",
+            "The price (threshold of the tail fit per false-alarm rate, and the smallest detectable "
+            "impulse per "
+            "link at it, offline from the recorded maxima):",
+            "",
+            "| detector | false alarms per hour | threshold | smallest detectable impulse (N s) |",
+            "| --- | --- | --- | --- |",
+        ]
+        for d, s in summary.items():
+            for row in s.get("price", []):
+                sd = ", ".join(f"link {k}: {f(v)}" for k, v in row["smallest_detectable_impulse_Ns"].items())
+                lines.append(f"| {d} | {f(row['false_alarms_per_hour'])} | {f(row['threshold'])} | {sd} |")
+    first = next(iter(summary.values()), None)
+    if first is not None and first.get("obstacles"):
+        lines += [
+            "",
+            "## Obstacle runs (contact with a post)",
+            "",
+            "| detector | runs (with contact) | detection rate | delay p50 / p95 (ms) | link right | "
+            "position error p50 (m) | hold error p95 (mm) | max contact force (N) |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        ]
+        for d, s in summary.items():
+            o = s["obstacles"]
+            lines.append(
+                f"| {d} | {o['runs']} ({o['runs_with_contact']}) | {f(o['detection_rate'])} | "
+                f"{f(o['delay_ms_p50'])} / {f(o['delay_ms_p95'])} | {f(o['link_accuracy'])} | "
+                f"{f(o['position_error_m_p50'])} | {f(o['hold_error_mm_p95'])} | "
+                f"{f(o['contact_force_N_max'])} |"
+            )
+    if first is not None:
+        rg = first["range"]
+        lines += [
+            "",
+            "## Range of the model",
+            "",
+            f"Peak beam deflection over the runs: p95 {f(rg['deflection_peak_p95'])}, max "
+            f"{f(rg['deflection_peak_max'])} of l_i ({f(rg['share_beyond_5_percent'])} of the runs "
+            "beyond 5 %); "
+            f"peak bending stress {f(rg['bending_stress_peak_Pa_max'])} Pa; range stops {rg['range_stops']}, "
+            f"safety stops {rg['safety_stops']}.",
+        ]
     lines += ["", *[f"![{p.stem}]({p.name})" for p in figs], ""]
     (out / "report.md").write_text("\n".join(lines))
     return summary

@@ -15,6 +15,14 @@ campaign seed and the run's id. Keys:
 * ``reaction``: the smc reaction; ``detector``: the detector whose events drive the reaction
   (``nis`` | ``paper``); ``detectors``: the detectors evaluated side by side from the recorded
   statistics (``paper``: r(k) > ε, ``nis``: NIS > its χ² threshold);
+* ``obstacles``: ``runs`` runs in which the arm runs into a fixed post instead of an impulse
+  hit: the post is placed so that link ``links`` at ``position`` (fraction of L_i) meets it at
+  ``time`` [lo, hi] s of the nominal motion (``campaign_obstacles.place_obstacle``);
+  ``radius`` [lo, hi] m;
+* ``calibration`` (``flexarm campaign --calibrate``): ``runs`` collision-free runs of the truth
+  model (seeds disjoint from the evaluation's), ``false_alarms_per_hour`` (the target),
+  ``strain_model_error`` (``measure``: by covariance matching, a number, or null: the base's),
+  ``passes`` of the measurement (``campaign_calibrate``);
 * ``parameters``: raw node parameters as in a scenario.
 """
 
@@ -46,9 +54,21 @@ DEFAULTS: dict[str, Any] = {
     "reaction": "suspend",
     "detector": "nis",
     "detectors": ["paper", "nis"],
+    "obstacles": {
+        "runs": 0,
+        "links": [1, 2],
+        "position": [0.3, 1.0],
+        "time": [0.5, 1.8],
+        "radius": [0.005, 0.02],
+    },
+    "calibration": {"runs": 60, "false_alarms_per_hour": 1.0, "strain_model_error": "measure", "passes": 2},
     "parameters": {"plant": {}, "ukf": {}, "smc": {}},
 }
 SEED_STRIDE = 100003
+#: Calibration run j uses plant seed ``seed * SEED_STRIDE + CALIBRATION_SEED_OFFSET + j``.
+CALIBRATION_SEED_OFFSET = 90000
+#: Draws of an obstacle run's placement before the campaign gives up.
+OBSTACLE_DRAWS = 50
 
 
 class CampaignError(ValueError):
@@ -128,13 +148,13 @@ def validate_campaign(raw: Any) -> dict[str, Any]:
     for key, value in raw.items():
         if key not in DEFAULTS:
             raise CampaignError(f"{key}: unknown key (allowed: {', '.join(sorted(DEFAULTS))})")
-        if key == "hits":
+        if key in ("hits", "obstacles", "calibration"):
             if not isinstance(value, dict):
-                raise CampaignError("hits: must be a mapping {links, position, time, impulse}")
+                raise CampaignError(f"{key}: must be a mapping {{{', '.join(DEFAULTS[key])}}}")
             for k, v in value.items():
-                if k not in DEFAULTS["hits"]:
-                    raise CampaignError(f"hits.{k}: unknown key (allowed: {', '.join(DEFAULTS['hits'])})")
-                c["hits"][k] = v
+                if k not in DEFAULTS[key]:
+                    raise CampaignError(f"{key}.{k}: unknown key (allowed: {', '.join(DEFAULTS[key])})")
+                c[key][k] = v
         elif key == "parameters":
             if not isinstance(value, dict):
                 raise CampaignError("parameters: must be a mapping of node -> parameters")
@@ -159,6 +179,36 @@ def validate_campaign(raw: Any) -> dict[str, Any]:
     c["hits"]["position"] = _pair("hits.position", c["hits"]["position"], 1e-6, 1.0)
     c["hits"]["time"] = _pair("hits.time", c["hits"]["time"], 0.0)
     c["hits"]["impulse"] = _pair("hits.impulse", c["hits"]["impulse"], 0.0)
+    ob = c["obstacles"]
+    ob["runs"] = _count("obstacles.runs", ob["runs"])
+    if not (
+        isinstance(ob["links"], list)
+        and ob["links"]
+        and all(x in (1, 2) and not isinstance(x, bool) for x in ob["links"])
+    ):
+        raise CampaignError(f"obstacles.links: must be a non-empty list of 1 and/or 2, got {ob['links']!r}")
+    ob["position"] = _pair("obstacles.position", ob["position"], 1e-6, 1.0)
+    ob["time"] = _pair("obstacles.time", ob["time"], 0.0)
+    ob["radius"] = _pair("obstacles.radius", ob["radius"], 1e-4, 0.1)
+    cal = c["calibration"]
+    cal["runs"] = _count("calibration.runs", cal["runs"])
+    if cal["runs"] < 10:
+        raise CampaignError(f"calibration.runs: at least 10 collision-free runs, got {cal['runs']!r}")
+    fa = cal["false_alarms_per_hour"]
+    if isinstance(fa, bool) or not isinstance(fa, int | float) or not (0.0 < float(fa) < 1e6):
+        raise CampaignError(f"calibration.false_alarms_per_hour: must be a positive number, got {fa!r}")
+    sme = cal["strain_model_error"]
+    if not (
+        sme is None
+        or sme == "measure"
+        or (isinstance(sme, int | float) and not isinstance(sme, bool) and sme >= 0)
+    ):
+        raise CampaignError(
+            f"calibration.strain_model_error: measure, a number >= 0 (rad^2) or null, got {sme!r}"
+        )
+    cal["passes"] = _count("calibration.passes", cal["passes"])
+    if c["runs"] + c["collision_free_runs"] + ob["runs"] > CALIBRATION_SEED_OFFSET:
+        raise CampaignError(f"runs: at most {CALIBRATION_SEED_OFFSET} runs in all")
     for key, allowed in (("detector", DETECTORS),):
         if c[key] not in allowed:
             raise CampaignError(f"{key}: must be one of {', '.join(allowed)}, got {c[key]!r}")
@@ -177,9 +227,13 @@ def validate_campaign(raw: Any) -> dict[str, Any]:
         validate(c["base_scenario"], source=str(base))
     except ScenarioError as exc:
         raise CampaignError(f"base ({base.name}): {exc}") from None
-    t_end = float(validate(c["base_scenario"]).data["duration"])
+    base_sc = validate(c["base_scenario"]).data
+    t_end = float(base_sc["duration"])
+    c["base_dt"] = float(base_sc["dt"])
     if c["hits"]["time"][1] >= t_end:
         raise CampaignError(f"hits.time: the hits must come before the end of the run ({t_end} s)")
+    if ob["runs"] and ob["time"][1] >= t_end:
+        raise CampaignError(f"obstacles.time: the contacts must come before the end of the run ({t_end} s)")
     return c
 
 
@@ -222,4 +276,44 @@ def expand(c: dict[str, Any]) -> list[RunSpec]:
             out.append(
                 RunSpec(i, "free", seed, None, None, None, None, _scenario_for(c, base_raw, seed, None))
             )
+    ob = c["obstacles"]
+    if ob["runs"]:
+        from flexarm_launch.campaign_obstacles import place_obstacle
+
+        n0 = n_hit + c["collision_free_runs"]
+        for j in range(ob["runs"]):
+            i = n0 + j
+            seed = c["seed"] * SEED_STRIDE + i
+            rng = np.random.default_rng(np.random.SeedSequence([c["seed"], i, 0x6F62]))
+            sc = _scenario_for(c, base_raw, seed, None)
+            base_data = validate(sc).data
+            why = ""
+            for _ in range(OBSTACLE_DRAWS):  # redraw what the placement refuses (~40 %: slow, graze, ...)
+                link = int(rng.choice(ob["links"]))
+                frac = float(rng.uniform(*ob["position"]))
+                t = float(np.round(rng.uniform(*ob["time"]), 3))
+                radius = float(rng.uniform(*ob["radius"]))
+                try:
+                    pl = place_obstacle(base_data, link, frac, t, radius)
+                    break
+                except ValueError as exc:
+                    why = f"link {link}, {frac:.3f} L_{link}, t = {t} s: {exc}"
+            else:
+                raise CampaignError(
+                    f"obstacles: run {i}: no placement in {OBSTACLE_DRAWS} draws (last: {why})"
+                )
+            sc["obstacle"] = dict(pl.obstacle)
+            out.append(RunSpec(i, "obstacle", seed, link, pl.position_m, pl.time_s, None, sc))
+    return out
+
+
+def calibration_specs(c: dict[str, Any]) -> list[RunSpec]:
+    """The collision-free calibration runs of ``flexarm campaign --calibrate`` (seeds of their own)."""
+    base_raw = c["base_scenario"]
+    out = []
+    for j in range(c["calibration"]["runs"]):
+        seed = c["seed"] * SEED_STRIDE + CALIBRATION_SEED_OFFSET + j
+        out.append(
+            RunSpec(j, "calibration", seed, None, None, None, None, _scenario_for(c, base_raw, seed, None))
+        )
     return out

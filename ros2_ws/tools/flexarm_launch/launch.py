@@ -121,6 +121,10 @@ def node_parameters(sc: Scenario, *, autostart: bool, min_subscribers: int) -> d
         smc["watchdog_timeout"] = 10.0
     plant.update(truth_parameters(d))  # a plant richer than the filter (scenario key truth)
     out = {"plant": plant, "ukf": ukf, "smc": smc}
+    # parameter_files (e.g. the calibration flexarm campaign --calibrate writes) over the scenario's
+    # own keys, and the scenario's raw `parameters` over both
+    for node, over in sc.file_parameters.items():
+        out[node].update(over)
     for node, over in d["parameters"].items():
         if node in out:
             out[node].update(over)

@@ -50,8 +50,11 @@ class OfflineRun:
     est_tip: np.ndarray
     r: np.ndarray
     nis: np.ndarray
+    innovation: np.ndarray  # ν(k) = y(k) − ŷ(k|k−1) (4 outputs; NaN without an estimate)
+    innovation_var: np.ndarray  # diagonal of P_yy(k|k−1), eq. (29)
     threshold: float
     detector: str
+    thresholds: dict[str, float]  # every detector's threshold in this run ("paper", "nis")
     torque: np.ndarray  # command f(k) (N m)
     reference: np.ndarray  # m
     mode: list[str]
@@ -155,6 +158,8 @@ def run_scenario(sc: Scenario, progress: Any = None) -> OfflineRun:
         "est_tip": np.full((K + 1, 2), np.nan),
         "r": np.full(K + 1, np.nan),
         "nis": np.full(K + 1, np.nan),
+        "innovation": np.full((K + 1, 4), np.nan),
+        "innovation_var": np.full((K + 1, 4), np.nan),
         "torque": np.zeros((K + 1, 2)),
         "reference": np.full((K + 1, 2), np.nan),
         "hold": np.full((K + 1, 2), np.nan),
@@ -180,6 +185,7 @@ def run_scenario(sc: Scenario, progress: Any = None) -> OfflineRun:
         if e is not None:
             res = e.result
             rec["estimate"][k], rec["est_tip"][k], rec["r"][k], rec["nis"][k] = res.x, e.tip, res.r, res.nis
+            rec["innovation"][k], rec["innovation_var"][k] = res.innovation, res.S.diagonal()
             if e.monitor.event:
                 sel, iso = e.monitor.selected, e.isolation
                 onset = iso.onset if iso is not None else t_ns  # CollisionEvent.estimated_time (ns)
@@ -198,6 +204,15 @@ def run_scenario(sc: Scenario, progress: Any = None) -> OfflineRun:
                 )
                 # the smc node: t_onset = estimated_time when earlier than the stamp, else unknown
                 ctrl.notify_collision(t_ns * 1e-9, onset * 1e-9 if 0 < onset < t_ns else None)
+            ref = e.refined_isolation
+            if ref is not None and events:  # what the ukf node publishes on collision_isolation
+                events[-1]["refined"] = {
+                    "k": k,
+                    "link": int(ref.link),
+                    "position": float(ref.position),
+                    "impulse": float(ref.impulse),
+                    "onset_ns": int(ref.onset),
+                }
             out = ctrl.step(t_ns * 1e-9, res.x, nis=float(res.nis))
             rec["torque"][k], rec["reference"][k] = out.f, out.reference
             hp = ctrl.hold_position
@@ -232,6 +247,7 @@ def run_scenario(sc: Scenario, progress: Any = None) -> OfflineRun:
         **cut,
         threshold=float(est.monitor.threshold),
         detector=est.monitor.method,
+        thresholds={"paper": float(est.monitor.paper.threshold), "nis": float(est.monitor.nis.threshold)},
         mode=modes[:n],
         reaction=ctrl.cfg.reaction,
         stop_reason=stops[:n],

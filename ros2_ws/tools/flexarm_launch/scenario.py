@@ -10,6 +10,7 @@ dotted path (``collision.link: must be 1 or 2, got 3``).
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,7 +42,10 @@ DEFAULTS: dict[str, Any] = {
     "detector": {"method": "paper", "threshold": 1.0e-7, "false_alarm_probability": 1.0 / 3.6e6},
     "noise": {"process": True, "observation": True},
     "parameters": {"plant": {}, "ukf": {}, "smc": {}, "recorder": {}},
+    "parameter_files": [],
 }
+#: Nodes whose sections a file of ``parameter_files`` may hold.
+PARAMETER_FILE_NODES = ("plant", "ukf", "smc")
 COLLISION_KEYS = {"link": 1, "position": 0.15, "time": 1.0, "impulse": 1.0}
 MODES = ("lockstep", "realtime")
 #: Collision reactions of the smc node (its ``reaction`` parameter).
@@ -102,6 +106,8 @@ class Scenario:
 
     data: dict[str, Any]
     source: str
+    #: node -> flat parameters read from ``parameter_files`` (in order; later files win)
+    file_parameters: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
 
     def __getitem__(self, key: str) -> Any:
         return self.data[key]
@@ -174,6 +180,11 @@ def apply_set(data: dict[str, Any], assignment: str) -> dict[str, Any]:
         value = yaml.safe_load(raw) if raw.strip() else None
     except yaml.YAMLError as exc:
         raise ScenarioError(f"{key}: cannot parse value {raw!r}: {exc}") from None
+    if isinstance(value, str):  # YAML 1.1 reads 1e-6 (no dot) as a string; a user means the number
+        try:
+            value = float(value) if value.strip().lower() not in ("nan", "inf", "-inf", "infinity") else value
+        except ValueError:
+            pass
     out = copy.deepcopy(data)
     parts = key.split(".")
     node = out
@@ -323,7 +334,56 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
                 raise ScenarioError(f"parameters.{node}: parameter names must be strings, got {name!r}")
             if isinstance(value, dict):
                 raise ScenarioError(f"parameters.{node}.{name}: nested mappings are not ROS parameters")
-    return Scenario(data=d, source=source)
+    files = d["parameter_files"]
+    if not isinstance(files, list | tuple):
+        raise ScenarioError(f"parameter_files: must be a list of ROS 2 parameter files, got {files!r}")
+    base_dir = Path(source).parent if source and Path(source).is_file() else None
+    resolved, file_params = [], {}
+    for i, f in enumerate(files):
+        path = _parameter_file(f"parameter_files[{i}]", f, base_dir)
+        resolved.append(str(path))
+        for node, params in read_parameter_file(path, f"parameter_files[{i}]").items():
+            file_params.setdefault(node, {}).update(params)
+    d["parameter_files"] = resolved
+    return Scenario(data=d, source=source, file_parameters=file_params)
+
+
+def _parameter_file(key: str, f: Any, base_dir: Path | None) -> Path:
+    if not isinstance(f, str) or not f:
+        raise ScenarioError(f"{key}: must be a file name, got {f!r}")
+    p = Path(f).expanduser()
+    for cand in (p, *(() if p.is_absolute() or base_dir is None else (base_dir / p,))):
+        if cand.is_file():
+            return cand.resolve()
+    raise ScenarioError(f"{key}: no such parameter file: {f}")
+
+
+def read_parameter_file(path: Path, key: str = "parameter file") -> dict[str, dict[str, Any]]:
+    """Flat parameters per node of a ROS 2 parameter file (``/**/ukf: ros__parameters: ...``).
+
+    Section names are node names with any namespace (``/**/ukf``, ``/flexarm/ukf``, ``ukf``);
+    only ``plant``, ``ukf`` and ``smc`` are accepted (the error names the file's key at fault).
+    """
+    from flexarm_sim.core.params import flatten_parameters
+
+    try:
+        doc = yaml.safe_load(Path(path).read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{key}: {path} is not valid YAML: {exc}") from None
+    if not isinstance(doc, dict):
+        raise ScenarioError(f"{key}: {path} must map node names to ros__parameters")
+    out: dict[str, dict[str, Any]] = {}
+    for section, body in doc.items():
+        node = str(section).rstrip("/").rsplit("/", 1)[-1]
+        if node not in PARAMETER_FILE_NODES:
+            raise ScenarioError(
+                f"{key}: {path}: section {section!r} is not one of the nodes "
+                f"{', '.join(PARAMETER_FILE_NODES)}"
+            )
+        if not isinstance(body, dict) or not isinstance(body.get("ros__parameters"), dict):
+            raise ScenarioError(f"{key}: {path}: section {section!r} needs a ros__parameters mapping")
+        out.setdefault(node, {}).update(flatten_parameters(body["ros__parameters"]))
+    return out
 
 
 def load(path: str | Path, sets: list[str] | tuple[str, ...] = ()) -> Scenario:

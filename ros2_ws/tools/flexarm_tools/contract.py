@@ -18,6 +18,7 @@ CONTRACT_TYPES: dict[str, str] = {
     "torque_command": "flexarm_msgs/msg/TorqueCommand",
     "state_estimate": "flexarm_msgs/msg/StateEstimate",
     "collision": "flexarm_msgs/msg/CollisionEvent",
+    "collision_isolation": "flexarm_msgs/msg/CollisionEvent",
     "ground_truth": "flexarm_msgs/msg/ArmState",
     "reference": "geometry_msgs/msg/PointStamped",
     "controller_status": "flexarm_msgs/msg/ControllerStatus",

@@ -99,7 +99,8 @@ def test_metadata_yaml_consistent_with_contents(run_bag: Path) -> None:
     times = {}
     for m in bag.read_messages(run_bag):
         times.setdefault(m.topic, []).append(m.log_time)
-    assert counts == {t: len(v) for t, v in times.items()}
+    # a topic of the contract with no message (collision_isolation here) is listed with 0
+    assert {t: c for t, c in counts.items() if c} == {t: len(v) for t, v in times.items()}
     assert counts["/flexarm/strain"] == N and counts["/flexarm/collision"] == 1
     assert meta["message_count"] == sum(counts.values())
     assert meta["starting_time"]["nanoseconds_since_epoch"] == 0
@@ -164,7 +165,7 @@ def test_rosbags_reader_with_own_typestore(run_bag: Path) -> None:
             stamp = msg.clock if c.topic == "/clock" else msg.header.stamp
             assert stamp.sec * 1_000_000_000 + stamp.nanosec == t
             seen[c.topic] = seen.get(c.topic, 0) + 1
-        assert {c.topic: c.msgcount for c in r.connections} == seen
+        assert {c.topic: c.msgcount for c in r.connections if c.msgcount} == seen
 
 
 def test_mcap_ros2_reader(run_bag: Path) -> None:

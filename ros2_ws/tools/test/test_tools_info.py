@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 from flexarm_tools import info
+from flexarm_tools.contract import CONTRACT_TYPES
 from tools_testlib import design_run, write_run_bag
 
 N = 200
@@ -32,7 +33,7 @@ def test_text_report(run_bag: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert lines[lines.index("Duration:          0.199000000s") + 1].endswith("(0.000000000)")
     assert f"Messages:          {8 * N + 1}" in lines
     topic_lines = [x for x in lines if "Topic: " in x]
-    assert len(topic_lines) == 9
+    assert len(topic_lines) == len(CONTRACT_TYPES) + 1  # and /clock
     assert topic_lines[0].startswith("Topic information: Topic: /clock ")
     strain = next(x for x in topic_lines if "/flexarm/strain " in x)
     assert "Type: flexarm_msgs/msg/Strain" in strain and f"Count: {N} " in strain

@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 import yaml
 from flexarm_tools import bag, msgdefs
+from flexarm_tools.contract import CONTRACT_TYPES
 from tools_testlib import TEST_DIR
 
 PUBLISHER = TEST_DIR / "synthetic_publisher.py"
@@ -38,7 +39,7 @@ def test_resolve_topics_and_ros_args() -> None:
     from flexarm_tools.recorder import resolve_topics, split_ros_args
 
     everything = resolve_topics("/flexarm", None)
-    assert len(everything) == 9 and everything["/clock"] == "rosgraph_msgs/msg/Clock"
+    assert len(everything) == len(CONTRACT_TYPES) + 1 and everything["/clock"] == "rosgraph_msgs/msg/Clock"
     assert everything["/flexarm/potentiometer"] == "sensor_msgs/msg/JointState"
     assert resolve_topics("/arm", ["strain", "clock", "/x/y:std_msgs/String", "z"]) == {
         "/arm/strain": "flexarm_msgs/msg/Strain",
@@ -71,7 +72,8 @@ def test_sigint_finishes_bag_with_exact_counts(procs, tmp_path: Path) -> None:
     out, ready, log = tmp_path / "bag", tmp_path / "ready.json", tmp_path / "pub.json"
     rec = _start_recorder(procs, out, ready)
     info = json.loads(ready.read_text())
-    assert info["pid"] == rec.pid and len(info["topics"]) == 9 and "/clock" in info["topics"]
+    assert info["pid"] == rec.pid and "/clock" in info["topics"]
+    assert len(info["topics"]) == len(CONTRACT_TYPES) + 1
     t0 = time.time_ns()
     pub = procs(PUBLISHER, "--samples", 300, "--period", 0.0005, "--log", log)
     assert pub.wait(60) == 0, pub.output()
@@ -79,13 +81,13 @@ def test_sigint_finishes_bag_with_exact_counts(procs, tmp_path: Path) -> None:
     time.sleep(0.3)
     rec.signal(signal.SIGINT)
     assert rec.wait(15) == 0, rec.output()
-    assert "recording 9 topics" in rec.output()
+    assert f"recording {len(CONTRACT_TYPES) + 1} topics" in rec.output()
 
     sent = json.loads(log.read_text())["counts"]
     expected = {("/clock" if k == "/clock" else f"/flexarm/{k}"): n for k, n in sent.items()}
     d = bag.info(out)
     assert d["complete"] and d["metadata_consistent"]
-    assert {t["name"]: t["count"] for t in d["topics"]} == expected
+    assert {t["name"]: t["count"] for t in d["topics"] if t["count"]} == expected
     meta = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["message_count"] == sum(expected.values()) == 8 * 300 + 1
     assert meta["duration"]["nanoseconds"] == 299 * 1_000_000

@@ -1,0 +1,251 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
+"""``flexarm campaign --calibrate``: detector thresholds and model error from the truth model.
+
+The detectors' stated false-alarm rates hold only for a plant that *is* the filter's model
+(issue #11: the NIS test calibrated for one false alarm per hour fires within 0.15 s on a
+plant of N = 6). Calibration measures, on collision-free runs of the campaign's truth model
+(seeds disjoint from the evaluation's), what the filter sees there, and writes it where the
+nodes read it — a ROS 2 parameter file of the ``ukf`` node (``DIR/calibration.yaml``, usable
+as ``ros2 run flexarm_estimator ukf --ros-args --params-file DIR/calibration.yaml`` or as the
+scenario key ``parameter_files``):
+
+1. **Model error of the strain channels** (``strain_model_error``, when the campaign's
+   ``calibration.strain_model_error`` is ``measure``): covariance matching on the innovations
+   (Mehra 1972: R̂ = Ĉ_ν − C P⁻ Cᵀ, here E[ν_c²] − E[P_yy,cc] + V_cc − v per strain channel
+   c). The truncation error of free motion is bursty (it follows the accelerations), so the
+   mean is taken over the worst 20 ms window of each run, and the 90th percentile of those over
+   the runs; it is iterated ``passes`` times (the filter's gain, and so its innovations,
+   depend on V).
+2. **Thresholds** (``nis_threshold``, ``paper_threshold``) for ``false_alarms_per_hour``: the
+   statistic of every sample is recorded with the detectors disarmed (a false alarm would
+   start a reaction that changes what follows), exceedances are declustered as the ukf
+   node's latched detector counts them (one event per cluster, re-armed after 0.2 s), and the
+   tail of the cluster peaks is fitted by a generalized Pareto distribution (peaks over
+   threshold, Coles 2001, ch. 4 / Pickands 1975), which extrapolates the exceedance rate to
+   levels the calibration runs are too short to see (one per hour = 1200 runs of 3 s). Where
+   the target rate is within the data, the empirical level is used.
+
+The same fit gives the thresholds of other rates: ``price`` in ``calibration.json`` (the
+report turns it into the smallest detectable impulse per false-alarm rate).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from flexarm_launch.campaign_spec import RunSpec, calibration_specs
+
+CALIBRATION_YAML = "calibration.yaml"
+CALIBRATION_JSON = "calibration.json"
+#: False-alarm rates (per hour) of the price table.
+PRICE_RATES = (1000.0, 100.0, 10.0, 1.0, 0.1)
+WINDOW_S = 0.02
+DISARMED = 1e300  # a threshold no statistic reaches: collision-free runs without any reaction
+
+
+def calibration_run(spec: RunSpec, strain_model_error: float | None) -> dict[str, Any]:
+    """One collision-free run with the detectors disarmed (a Dask task): statistics and moments."""
+    from flexarm_launch.runner import run_scenario
+    from flexarm_launch.scenario import validate
+
+    t0 = time.perf_counter()
+    raw = dict(spec.scenario)
+    params = {k: dict(v) for k, v in (raw.get("parameters") or {}).items()}
+    ukf = params.setdefault("ukf", {})
+    ukf.update(nis_threshold=DISARMED, paper_threshold=DISARMED)
+    if strain_model_error is not None:
+        ukf["strain_model_error"] = float(strain_model_error)
+    raw["parameters"] = params  # the raw node parameters win over the scenario's detector keys
+    sc = validate(raw, source=f"calibration run {spec.run_id}")
+    run = run_scenario(sc)
+    dt = float(sc["dt"])
+    sigma = float(
+        ukf.get("strain_model_error", sc.file_parameters.get("ukf", {}).get("strain_model_error", 0.0))
+    )
+    e = run.innovation[1:, :2] ** 2 - run.innovation_var[1:, :2] + sigma  # per-sample R̂ − v, strain
+    w = max(1, round(WINDOW_S / dt))
+    ker = np.ones(w) / w
+    peak = max(float(np.convolve(e[:, c], ker, "valid").max()) for c in range(2)) if len(e) >= w else 0.0
+    return {
+        "run_id": spec.run_id,
+        "seed": spec.seed,
+        "duration_s": (len(run.t_ns) - 1) * dt,
+        "stopped_by_range_check": run.stopped_by_range_check,
+        "strain_model_error_used": sigma,
+        "strain_model_error_mean": float(np.nanmean(e)),
+        "strain_model_error_peak": peak,
+        "nis": run.nis.astype(np.float32).tolist(),
+        "paper": run.r.astype(np.float32).tolist(),
+        "wall_s": time.perf_counter() - t0,
+    }
+
+
+def cluster_peaks(stat: np.ndarray, level: float, rearm: int) -> list[float]:
+    """Peaks of the clusters above ``level``, counted as the ukf node's latched detector counts events.
+
+    A cluster starts at a sample above ``level`` while armed and lasts until ``rearm`` samples in a
+    row are at or below it (NaN counts as above, as in ``LatchedThreshold``).
+    """
+    peaks: list[float] = []
+    armed, quiet, peak = True, 0, -math.inf
+    for s in np.asarray(stat, dtype=float):
+        above = not (s <= level)
+        if armed:
+            if above:
+                armed, quiet, peak = False, 0, (math.inf if math.isnan(s) else s)
+        elif above:
+            quiet, peak = 0, max(peak, math.inf if math.isnan(s) else s)
+        else:
+            quiet += 1
+            if quiet >= rearm:
+                armed = True
+                peaks.append(peak)
+    if not armed:
+        peaks.append(peak)
+    return peaks
+
+
+def fit_tail(stats: list[np.ndarray], hours: float, rates: tuple[float, ...], rearm: int) -> dict[str, Any]:
+    """Levels with ``rates`` (per hour) of latched events, from a generalized Pareto tail of cluster peaks."""
+    from scipy.stats import genpareto
+
+    pooled = np.concatenate([np.asarray(s, float)[np.isfinite(s)] for s in stats])
+    base = float(np.quantile(pooled, 0.995))
+    peaks = np.sort(np.concatenate([cluster_peaks(s, base, rearm) for s in stats]))[::-1]
+    out: dict[str, Any] = {"hours": hours, "base_level": base, "clusters": int(len(peaks))}
+    m = int(min(50, len(peaks) // 2))
+    if m < 10:
+        out.update(method="empirical (too few clusters for a tail fit)", xi=None, scale=None, u=None)
+        top = float(peaks[0]) if len(peaks) else base
+        out["levels"] = {str(r): top * 1.5 for r in rates}
+        return out
+    u = float(peaks[m])
+    exc = peaks[:m] - u
+    xi, _, scale = genpareto.fit(exc, floc=0.0)
+    rate_u = m / hours
+    levels = {}
+    for r in rates:
+        n_emp = r * hours
+        if r >= rate_u or n_emp >= len(peaks) // 4:  # well within the data: the empirical level
+            levels[str(r)] = float(peaks[min(len(peaks) - 1, max(0, round(n_emp) - 1))])
+            continue
+        if abs(xi) < 1e-6:  # exponential tail
+            x = u + scale * math.log(rate_u / r)
+        else:  # λ_u (1 + ξ (x − u) / σ)^(−1/ξ) = r
+            x = u + scale / xi * ((rate_u / r) ** xi - 1.0)
+        levels[str(r)] = float(x) if math.isfinite(x) else float(peaks[0])
+    out.update(
+        method="generalized Pareto tail of cluster peaks",
+        xi=float(xi),
+        scale=float(scale),
+        u=u,
+        exceedances=m,
+        rate_u_per_hour=rate_u,
+        top_peaks=[float(x) for x in peaks[:5]],
+    )
+    out["levels"] = levels
+    return out
+
+
+def calibrate(c: dict[str, Any], out_dir: Path, client: Any, log: Any = print) -> dict[str, Any]:
+    """Run the calibration of a campaign on a Dask client; write calibration.yaml/json; return the values."""
+    cal = c["calibration"]
+    specs = calibration_specs(c)
+    measure = cal["strain_model_error"] == "measure"
+    sigma: float | None = (
+        None if measure or cal["strain_model_error"] is None else float(cal["strain_model_error"])
+    )
+    passes: list[dict[str, Any]] = []
+
+    def batch(sub: list[RunSpec], s: float | None, what: str) -> list[dict[str, Any]]:
+        from dask.distributed import as_completed
+
+        t0 = time.monotonic()
+        futs = [
+            client.submit(calibration_run, sp, s, key=f"flexarm-cal-{c['name']}-{what}-{sp.run_id}")
+            for sp in sub
+        ]
+        res = []
+        for i, f in enumerate(as_completed(futs), 1):
+            res.append(f.result())
+            log(f"\rcalibration {what}: {i}/{len(sub)} runs  {time.monotonic() - t0:.0f} s   ", end="")
+        log("")
+        return sorted(res, key=lambda r: r["run_id"])
+
+    if measure:
+        sigma = 0.0
+        n_meas = min(len(specs), 20)
+        for p in range(int(cal["passes"])):
+            res = batch(specs[:n_meas], sigma, f"model error pass {p + 1}")
+            est = float(np.quantile([r["strain_model_error_peak"] for r in res], 0.9))
+            passes.append(
+                {
+                    "used": sigma,
+                    "estimate": max(0.0, est),
+                    "mean": float(np.mean([r["strain_model_error_mean"] for r in res])),
+                }
+            )
+            sigma = max(0.0, est)
+    res = batch(specs, sigma, "thresholds")
+    dt = float(c["base_dt"])
+    rearm = max(1, round(0.2 / dt))
+    hours = sum(r["duration_s"] for r in res) / 3600.0
+    target = float(cal["false_alarms_per_hour"])
+    rates = tuple(sorted({target, *PRICE_RATES}, reverse=True))
+    tails = {
+        d: fit_tail([np.asarray(r[d], float) for r in res], hours, rates, rearm) for d in ("nis", "paper")
+    }
+    thr = {d: float(tails[d]["levels"][str(target)]) for d in tails}
+    observed = {
+        d: sum(sum(1 for _ in cluster_peaks(np.asarray(r[d], float), thr[d], rearm)) for r in res)
+        for d in tails
+    }
+    values: dict[str, Any] = {"nis_threshold": thr["nis"], "paper_threshold": thr["paper"]}
+    if sigma is not None:
+        values["strain_model_error"] = float(sigma)
+    summary = {
+        "campaign": c["name"],
+        "runs": len(res),
+        "hours": hours,
+        "seeds": [r["seed"] for r in res],
+        "false_alarms_per_hour_target": target,
+        "parameters": values,
+        "model_error_passes": passes,
+        "tails": tails,
+        "events_at_threshold_in_calibration_runs": observed,
+        "price": {d: {str(r): tails[d]["levels"][str(r)] for r in rates} for d in tails},
+        "range_stops": sum(1 for r in res if r["stopped_by_range_check"]),
+    }
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / CALIBRATION_JSON).write_text(json.dumps(summary, indent=2))
+    write_parameter_file(out_dir / CALIBRATION_YAML, values, summary)
+    return summary
+
+
+def write_parameter_file(path: Path, values: dict[str, Any], summary: dict[str, Any]) -> None:
+    """The calibration as a ROS 2 parameter file of the ukf node, with where it comes from."""
+    head = (
+        f"# flexarm campaign --calibrate: campaign {summary['campaign']}, "
+        f"{summary['runs']} collision-free runs\n"
+        f"# ({summary['hours'] * 60:.1f} min of motion) of its truth model; thresholds for "
+        f"{summary['false_alarms_per_hour_target']:g} false alarm(s) per hour\n"
+        "# (generalized Pareto tail of the declustered peaks), strain_model_error by covariance matching.\n"
+        "# Use: ros2 run flexarm_estimator ukf --ros-args --params-file THIS, or the scenario key\n"
+        "# parameter_files: [THIS] (flexarm launch / run / campaign). Details: calibration.json\n"
+    )
+    doc = {"/**/ukf": {"ros__parameters": {k: float(v) for k, v in values.items()}}}
+    path.write_text(head + yaml.safe_dump(doc, sort_keys=True))
+
+
+def load_calibration(path: Path) -> dict[str, Any]:
+    """The ukf parameters of a calibration file written by ``write_parameter_file``."""
+    doc = yaml.safe_load(Path(path).read_text())
+    return dict(doc["/**/ukf"]["ros__parameters"])
