@@ -86,11 +86,15 @@ def _check_report(out: Path, runs: int, free: int) -> None:
         delays = [r["detectors"][d]["delay_ms"] for r in det]
         if delays:
             assert s["delay_ms_p50"] == pytest.approx(float(np.median(delays)))
-    sel = [r for r in hits if r.get("isolation")]
+    inside = [r for r in hits if not r.get("stopped_by_range_check")]  # isolation and hold: in range only
+    sel = [r for r in inside if r.get("isolation")]
     nis = summary["nis"]
+    assert nis["runs_out_of_range"] == len(hits) - len(inside)
     if sel:
         assert nis["link_accuracy"] == pytest.approx(np.mean([r["isolation"]["link_right"] for r in sel]))
-    holds = [r["hold_error_mm"] for r in hits if r.get("hold_error_mm") is not None]
+        pos = [r["isolation"]["position_error_m"] for r in sel]
+        assert nis["position_error_m_p50"] == pytest.approx(float(np.median(pos)))
+    holds = [r["hold_error_mm"] for r in inside if r.get("hold_error_mm") is not None]
     if holds:
         assert nis["hold_error_mm_p95"] == pytest.approx(float(np.percentile(holds, 95)))
     assert (out / "report.md").is_file() and (out / "detection.png").stat().st_size > 1000

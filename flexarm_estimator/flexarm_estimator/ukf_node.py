@@ -213,7 +213,8 @@ class UkfNode(Node):
         ev.link = int(iso.link)
         ev.position = float(iso.position)
         ev.impulse = float(iso.impulse)
-        ev.estimated_time = ns_to_stamp(iso.onset)
+        # t_c = t_{k_a - 1} + tau dt (onset: the stamp of k_a, tau: onset_fraction)
+        ev.estimated_time = ns_to_stamp(iso.onset - round((1.0 - iso.onset_fraction) * self.dt_ns))
         self.pub_iso.publish(ev)
         self.get_logger().info(
             f"collision isolated over {iso.window} samples: link {iso.link}, x = {iso.position:.3f} m, "

@@ -63,7 +63,8 @@ class Isolation:
     llr : l_h of the winner; llr_other_link : best l_h on the other link (for a refined fit:
     the drop of the weighted residual cost, squared-norm units, of the winner and of the
     best hypothesis on the other link). refined : from ``refine`` (the output-error fit over
-    ``window`` samples), not the event-time GLR.
+    ``window`` samples), not the event-time GLR. onset_fraction : τ in (0, 1], the impact at
+    t_{k_a−1} + τ (t_{k_a} − t_{k_a−1}) (``refine``; 1 from ``isolate``).
     """
 
     link: int
@@ -74,6 +75,7 @@ class Isolation:
     llr_other_link: float
     refined: bool = False
     window: int = 0
+    onset_fraction: float = 1.0
 
 
 class ImpactIsolator:
@@ -198,69 +200,97 @@ class ImpactIsolator:
         return Isolation(link=link, position=x, impulse=s, onset=onset, llr=llr_h, llr_other_link=other)
 
     def refine(self, event_key: int, V: np.ndarray | None = None) -> Isolation | None:
-        """Output-error fit of link, position and impulse over the samples recorded since the event.
+        """Output-error fit of link, position, impulse and onset over the samples since the event.
 
         ``event_key``: the key of the sample at which the event fired (k_d); the history must
         still hold k_d − max_onset_lag − 1 and every sample after it. None when it does not.
         ``V``: the observation covariance that weights the fit (default: the constructor's).
+
+        One open-loop run from v̂(k_0 − 1 | k_0 − 1), k_0 = k_d − max_onset_lag, gives y₀; for
+        every onset sample k_a ≥ k_0 the jump is added to that run's state at k_a − 1. An impact
+        inside an interval lies between two onsets: its signature is taken as
+        (1 − τ) G(k_a) + τ G(k_a + 1), τ on a grid of 10 per interval. The best grid position is
+        then refined on 9 positions between its two neighbours (the signature is not linear in
+        x: near the hub, interpolating it trades position for impulse) and a parabola.
         """
         whiten = self._whiten if V is None else np.linalg.inv(np.linalg.cholesky(np.asarray(V, float)))
         hist = list(self._hist)
         keys = [h[0] for h in hist]
-        if event_key not in keys:
+        if int(event_key) not in keys:
             return None
         i_d = keys.index(int(event_key))
-        model, grid = self.model, self.refine_grid
-        links = np.array([g[0] for g in grid])
-        best: tuple | None = None
-        for lag in range(self.max_onset_lag + 1):
-            a = i_d - lag  # first sample whose measurement shows the jump
-            if a < 1 or a >= len(hist):
-                break
-            x0 = hist[a - 1][1].x  # v̂(k_a−1 | k_a−1), before the jump
-            E = self.unit_jumps(x0, grid)
-            scale = 1e-6 / np.maximum(np.max(np.abs(E), axis=1, keepdims=True), 1e-300)
-            X = np.vstack([x0[None, :], x0 + scale * E])
-            b, G = [], []
-            for j in range(a, len(hist)):
-                X = model.step(X, hist[j - 1][2])  # the torque applied over [t_{j−1}, t_j)
-                Y = X @ self.C.T
-                res = hist[j][1]
-                b.append(whiten @ (res.innovation + res.y_pred - Y[0]))  # y(k) − y₀(k)
-                G.append(((Y[1:] - Y[0]) / scale) @ whiten.T)
-            bv = np.concatenate(b)  # (4M,)
-            Gm = np.concatenate(G, axis=1)  # (H, 4M)
-            d = Gm @ bv
-            c = np.einsum("hi,hi->h", Gm, Gm)
-            gain = d * d / np.maximum(c, 1e-300)  # drop of the residual cost ‖b − s G‖²
-            h = int(np.argmax(gain))
-            if best is None or gain[h] > best[0]:
-                best = (float(gain[h]), lag, h, a, gain, Gm, bv)
-        if best is None:
+        a0 = max(1, i_d - self.max_onset_lag)  # earliest onset: the first sample showing the jump
+        n = len(hist)
+        if a0 > i_d or n - a0 < 2:
             return None
-        g_h, lag, h, a, gain, Gm, bv = best
+        model, C = self.model, self.C
+        # nominal open-loop run x₀(j), j = a0 − 1 .. n − 1, with the torques that were applied
+        xs = [np.asarray(hist[a0 - 1][1].x, dtype=float)]
+        for j in range(a0, n):
+            xs.append(np.asarray(model.step(xs[-1][None, :], hist[j - 1][2]))[0])
+        y_meas = np.array([hist[j][1].innovation + hist[j][1].y_pred for j in range(a0, n)])
+        b = ((y_meas - np.array(xs[1:]) @ C.T) @ whiten.T).reshape(-1)  # whitened y − y₀, (4M,)
+        M = n - a0
+
+        def signatures(grid: list[tuple[int, float]], a: int) -> np.ndarray:
+            """Whitened G (H, 4M) of a unit impulse on ``grid`` with onset sample a (0 before it)."""
+            x_a = xs[a - a0]  # x₀(a − 1)
+            E = self.unit_jumps(x_a, grid)
+            scale = 1e-6 / np.maximum(np.max(np.abs(E), axis=1, keepdims=True), 1e-300)
+            X = x_a[None, :] + scale * E
+            G = np.zeros((len(grid), M, 4))
+            for j in range(a, n):
+                X = model.step(X, hist[j - 1][2])
+                G[:, j - a0, :] = ((X - xs[j - a0 + 1]) / scale) @ C.T
+            return (G @ whiten.T).reshape(len(grid), -1)
+
+        def fit(grid: list[tuple[int, float]], onsets: list[int], taus: list[tuple[int, float]]) -> tuple:
+            sigs = [signatures(grid, a) for a in onsets]
+            best: tuple | None = None
+            for p, tau in taus:
+                Gm = sigs[p] if tau == 0.0 else (1.0 - tau) * sigs[p] + tau * sigs[p + 1]
+                d = Gm @ b
+                gain = d * d / np.maximum(np.einsum("hi,hi->h", Gm, Gm), 1e-300)  # drop of ‖b − s G‖²
+                h = int(np.argmax(gain))
+                if best is None or gain[h] > best[0]:
+                    best = (float(gain[h]), h, gain, Gm, p, tau)
+            return best
+
+        # G(k_d + 1): a jump at t_{k_d} itself, the limit of an impact late in the last interval
+        onsets = list(range(a0, min(i_d + 1, n - 1) + 1))
+        taus = [(0, 0.0)] + [(p, float(t)) for p in range(len(onsets) - 1) for t in np.linspace(0.1, 1.0, 10)]
+        grid = self.refine_grid
+        links = np.array([g[0] for g in grid])
+        g_h, h, gain, _, p, tau = fit(grid, onsets, taus)
         link = grid[h][0]
-        x, G = grid[h][1], Gm[h]
-        same = np.flatnonzero(links == link)
-        j = int(np.flatnonzero(same == h)[0])
-        if 0 < j < len(same) - 1:  # parabola through the costs of the neighbours
-            gl, gc, gr = gain[same[j - 1]], gain[h], gain[same[j + 1]]
+        other = float(gain[links != link].max())
+        same = [g for g in grid if g[0] == link]
+        j = same.index(grid[h])
+        lo = same[j - 1][1] if j > 0 else 0.5 * same[0][1]
+        hi = same[j + 1][1] if j + 1 < len(same) else same[j][1]
+        fine = [(link, float(x)) for x in np.linspace(lo, hi, 9)]
+        near = onsets[p : p + 2] if tau > 0.0 else [onsets[p]]
+        g_h, h, gain, Gm, _, _ = fit(fine, near, [(0, tau if tau > 0.0 else 0.0)])
+        x, G = fine[h][1], Gm[h]
+        if 0 < h < len(fine) - 1:  # parabola through the neighbours' costs
+            gl, gc, gr = gain[h - 1], gain[h], gain[h + 1]
             den = gl - 2.0 * gc + gr
             if den < 0.0:
                 t = float(np.clip(0.5 * (gl - gr) / den, -0.5, 0.5))
-                xn = grid[same[j + 1 if t > 0 else j - 1]][1]
-                Gn = Gm[same[j + 1 if t > 0 else j - 1]]
-                x = x + abs(t) * (xn - x)
-                G = (1.0 - abs(t)) * G + abs(t) * Gn
-        s = float(G @ bv / max(float(G @ G), 1e-300))
-        other = gain[links != link]
+                nb = h + 1 if t > 0 else h - 1
+                x = x + abs(t) * (fine[nb][1] - x)
+                G = (1.0 - abs(t)) * G + abs(t) * Gm[nb]
+        s = float(G @ b / max(float(G @ G), 1e-300))
+        # the impact at t_{onsets[p] − 1} + τ Δt: v̂ of sample onsets[p] first holds it (τ > 0)
+        onset_idx = onsets[p] if tau > 0.0 else onsets[p] - 1
         return Isolation(
             link=link,
             position=float(x),
             impulse=s,
-            onset=hist[a - 1][0],  # as ``isolate``: the jump lands on v̂ of this sample
+            onset=hist[onset_idx][0],
             llr=g_h,
-            llr_other_link=float(other.max()),
+            llr_other_link=other,
             refined=True,
-            window=len(hist) - 1 - i_d,
+            window=n - 1 - i_d,
+            onset_fraction=tau if tau > 0.0 else 1.0,
         )

@@ -21,10 +21,12 @@ scenario key ``parameter_files``):
    statistic of every sample is recorded with the detectors disarmed (a false alarm would
    start a reaction that changes what follows), exceedances are declustered as the ukf
    node's latched detector counts them (one event per cluster, re-armed after 0.2 s), and the
-   tail of the cluster peaks is fitted by a generalized Pareto distribution (peaks over
-   threshold, Coles 2001, ch. 4 / Pickands 1975), which extrapolates the exceedance rate to
-   levels the calibration runs are too short to see (one per hour = 1200 runs of 3 s). Where
-   the target rate is within the data, the empirical level is used.
+   tail of the cluster peaks is fitted (peaks over threshold, Coles 2001, ch. 4; exponential
+   excesses, the generalized Pareto law with ξ = 0 of light-tailed statistics: ``fit_tail``),
+   which extrapolates the exceedance rate to levels the calibration runs are too short to see
+   (one per hour = 1200 runs of 3 s), with a 90 % upper bound on the tail's scale so that the
+   rate holds with that confidence. Where the target rate is within the data, the empirical
+   level is used.
 
 The same fit gives the thresholds of other rates: ``price`` in ``calibration.json`` (the
 report turns it into the smallest detectable impulse per false-alarm rate).
@@ -113,45 +115,56 @@ def cluster_peaks(stat: np.ndarray, level: float, rearm: int) -> list[float]:
     return peaks
 
 
-def fit_tail(stats: list[np.ndarray], hours: float, rates: tuple[float, ...], rearm: int) -> dict[str, Any]:
-    """Levels with ``rates`` (per hour) of latched events, from a generalized Pareto tail of cluster peaks."""
-    from scipy.stats import genpareto
+def fit_tail(
+    stats: list[np.ndarray], hours: float, rates: tuple[float, ...], rearm: int, confidence: float = 0.9
+) -> dict[str, Any]:
+    """Levels with ``rates`` (per hour) of latched events, from the exponential tail of the cluster peaks.
+
+    Peaks over threshold (Coles 2001, ch. 4): the m = min(200, clusters / 4) largest cluster peaks
+    above u (the (m+1)-th) are exceedances at rate λ_u = m / hours. Both statistics are quadratic
+    forms of (nearly) Gaussian innovations, light-tailed, in the Gumbel domain of attraction: the
+    generalized Pareto shape ξ is 0 and the excesses are exponential with mean σ. A free ξ fitted
+    to a few hundred points only adds variance when extrapolating 10-100x beyond the data (tested:
+    ±15 % against ±5 %); it is reported as ``xi_free``. The level of rate r is
+    u + σ_c ln(λ_u / r), with σ_c the one-sided ``confidence`` upper bound of σ (2mσ̂/σ ~ χ²_2m),
+    so that the rate holds with that confidence; where r is within the data (r ≥ λ_u / 4) the
+    empirical level is used.
+    """
+    from scipy.stats import chi2, genpareto
 
     pooled = np.concatenate([np.asarray(s, float)[np.isfinite(s)] for s in stats])
     base = float(np.quantile(pooled, 0.995))
     peaks = np.sort(np.concatenate([cluster_peaks(s, base, rearm) for s in stats]))[::-1]
     out: dict[str, Any] = {"hours": hours, "base_level": base, "clusters": int(len(peaks))}
-    m = int(min(50, len(peaks) // 2))
-    if m < 10:
-        out.update(method="empirical (too few clusters for a tail fit)", xi=None, scale=None, u=None)
+    m = int(min(200, len(peaks) // 4))
+    if m < 20:
         top = float(peaks[0]) if len(peaks) else base
-        out["levels"] = {str(r): top * 1.5 for r in rates}
+        out.update(method="empirical x 1.5 (too few clusters for a tail fit)", u=None, scale=None)
+        out["levels"] = {str(r): 1.5 * top for r in rates}
         return out
     u = float(peaks[m])
     exc = peaks[:m] - u
-    xi, _, scale = genpareto.fit(exc, floc=0.0)
+    sigma = float(np.mean(exc))
+    sigma_c = 2.0 * m * sigma / float(chi2.ppf(1.0 - confidence, 2 * m))
+    xi_free, _, _ = genpareto.fit(exc, floc=0.0)
     rate_u = m / hours
     levels = {}
     for r in rates:
-        n_emp = r * hours
-        if r >= rate_u or n_emp >= len(peaks) // 4:  # well within the data: the empirical level
-            levels[str(r)] = float(peaks[min(len(peaks) - 1, max(0, round(n_emp) - 1))])
-            continue
-        if abs(xi) < 1e-6:  # exponential tail
-            x = u + scale * math.log(rate_u / r)
-        else:  # λ_u (1 + ξ (x − u) / σ)^(−1/ξ) = r
-            x = u + scale / xi * ((rate_u / r) ** xi - 1.0)
-        levels[str(r)] = float(x) if math.isfinite(x) else float(peaks[0])
+        if r >= rate_u / 4.0:  # within the data: the level exceeded by r * hours clusters
+            levels[str(r)] = float(peaks[min(len(peaks) - 1, max(0, round(r * hours) - 1))])
+        else:
+            levels[str(r)] = u + sigma_c * math.log(rate_u / r)
     out.update(
-        method="generalized Pareto tail of cluster peaks",
-        xi=float(xi),
-        scale=float(scale),
+        method=f"exponential tail of cluster peaks (upper {confidence:.0%} bound of its scale)",
         u=u,
+        scale=sigma,
+        scale_upper=sigma_c,
         exceedances=m,
         rate_u_per_hour=rate_u,
+        xi_free=float(xi_free),
         top_peaks=[float(x) for x in peaks[:5]],
+        levels=levels,
     )
-    out["levels"] = levels
     return out
 
 
@@ -237,7 +250,7 @@ def write_parameter_file(path: Path, values: dict[str, Any], summary: dict[str, 
         f"{summary['runs']} collision-free runs\n"
         f"# ({summary['hours'] * 60:.1f} min of motion) of its truth model; thresholds for "
         f"{summary['false_alarms_per_hour_target']:g} false alarm(s) per hour\n"
-        "# (generalized Pareto tail of the declustered peaks), strain_model_error by covariance matching.\n"
+        "# (exponential tail of the declustered peaks), strain_model_error by covariance matching.\n"
         "# Use: ros2 run flexarm_estimator ukf --ros-args --params-file THIS, or the scenario key\n"
         "# parameter_files: [THIS] (flexarm launch / run / campaign). Details: calibration.json\n"
     )

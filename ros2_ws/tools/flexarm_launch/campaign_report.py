@@ -10,9 +10,11 @@ Per detector (``summary.json``: ``{"nis": {...}, "paper": {...}}``):
   with the exact 95 % Poisson interval ``false_alarms_per_hour_95``;
 * ``detection_rate``: share of hit runs detected within the detection window (5 ms) and with
   no false alarm before; ``delay_ms_p50`` / ``delay_ms_p95`` over the detected runs;
-* isolation (the selected detector's events): ``link_accuracy``, ``position_error_m_p50``,
-  ``impulse_error_rel_p50``; ``hold_error_mm_p95`` (against the true tip at the impact) and the
-  largest excursion, for the selected detector (the one whose events drive the reaction);
+* isolation (the selected detector's events; the refined fit of ``collision_isolation`` where
+  there is one): ``link_accuracy``, ``position_error_m_p50``, ``impulse_error_rel_p50``;
+  ``hold_error_mm_p95`` (against the true tip at the impact) and the largest excursion, for the
+  selected detector (the one whose events drive the reaction). These come only from hit runs
+  that stayed inside the model (no range stop: ``runs_out_of_range`` counts the others);
 * ``roc``: the threshold swept offline over the recorded statistics (no re-run): detection
   probability (window maximum above it) against false alarms per run (pre-impact maximum);
 * ``detection_by_impulse``: per link, the detection rate in 8 bins of |impulse|, and
@@ -147,9 +149,11 @@ def summarize_campaign(
     for d in detectors:
         fa = sum(int(r["detectors"][d]["false_alarms"]) for r in ok)
         det = [r for r in hits if r["detectors"][d]["detected"]]
-        sel = [r for r in hits if r.get("selected_detector") == d and r.get("isolation")]
+        # isolation, hold and excursion only from runs that stayed inside the model (no range stop)
+        inside = [r for r in hits if not r.get("stopped_by_range_check")]
+        sel = [r for r in inside if r.get("selected_detector") == d and r.get("isolation")]
         iso = [r["isolation"] for r in sel]
-        held = [r for r in hits if r.get("selected_detector") == d]
+        held = [r for r in inside if r.get("selected_detector") == d]
         lo, hi = poisson_interval(fa, hours) if hours > 0 else (math.nan, math.nan)
         pre = np.array([r["detectors"][d]["pre_max"] for r in ok if r["detectors"][d]["pre_max"] is not None])
         post = np.array([r["detectors"][d].get("post_max") or 0.0 for r in hits])
@@ -158,6 +162,7 @@ def summarize_campaign(
         )
         out[d] = {
             "runs": len(hits),
+            "runs_out_of_range": len(hits) - len(inside),
             "collision_free_runs": len(free),
             "errors": len(results) - len(ok),
             "threshold": ok[0]["detectors"][d]["threshold"] if ok else None,

@@ -211,7 +211,7 @@ def run_scenario(sc: Scenario, progress: Any = None) -> OfflineRun:
                     "link": int(ref.link),
                     "position": float(ref.position),
                     "impulse": float(ref.impulse),
-                    "onset_ns": int(ref.onset),
+                    "onset_ns": int(ref.onset - round((1.0 - ref.onset_fraction) * dt_ns)),  # t_c
                 }
             out = ctrl.step(t_ns * 1e-9, res.x, nis=float(res.nis))
             rec["torque"][k], rec["reference"][k] = out.f, out.reference
