@@ -233,7 +233,7 @@ class TipController:
         """
         v_hat = np.asarray(v_hat, dtype=float).reshape(self.n)
         k = self.sample_index(t)
-        finite = bool(np.all(np.isfinite(v_hat)))
+        finite = bool(np.isfinite(v_hat).all())
         tip = np.asarray(self.model.tip_position(v_hat), dtype=float).reshape(2)
         if finite:
             self.history.record(k, v_hat)

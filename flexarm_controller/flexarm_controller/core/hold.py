@@ -127,10 +127,10 @@ class TipHoldLQR:
 
     def __call__(self, v_e: np.ndarray) -> LawOutput:
         """Torque for the error state v_e = v_hat - v_eq (eq. 41), scaled to the limit as a vector."""
-        f_raw = -(self.K @ v_e)
-        r = float(np.max(np.abs(f_raw) / self.torque_limit))
+        f_raw = -self.K.dot(v_e)
+        r = float((np.abs(f_raw) / self.torque_limit).max())
         f = f_raw / r if r > 1.0 else f_raw
-        sigma = self._S @ v_e if self._S is not None else np.zeros(2)
+        sigma = self._S.dot(v_e) if self._S is not None else np.zeros(2)
         return LawOutput(
             f=f, f_raw=f_raw, sigma=sigma, sigma_norm=math.sqrt(float(sigma @ sigma)), saturated=r > 1.0
         )

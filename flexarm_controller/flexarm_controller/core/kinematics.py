@@ -102,7 +102,7 @@ class TwoLinkKinematics:
         Raises ValueError if p is outside the annulus |L1-L2| <= L <= L1+L2.
         """
         p = np.asarray(p, dtype=float).reshape(2)
-        X, Y = float(p[0]), float(p[1])
+        X, Y = p.tolist()
         L = math.hypot(X, Y)  # eq. (39)
         if not (math.isfinite(L) and self.reach_min <= L <= self.reach_max) or L == 0.0:
             raise self._unreachable(p, L)
@@ -121,13 +121,13 @@ class TwoLinkKinematics:
         configuration (arm stretched or folded) while the reference moves.
         """
         theta = self.inverse(ref.p)
-        t1, t2 = float(theta[0]), float(theta[1])
+        t1, t2 = theta.tolist()
         s1, c1, s2, c2 = math.sin(t1), math.cos(t1), math.sin(t2), math.cos(t2)
         L1, L2 = self.L1, self.L2
         det = L1 * L2 * math.sin(t2 - t1)
         dp = np.asarray(ref.dp, dtype=float)
         ddp = np.asarray(ref.ddp, dtype=float)
-        moving = bool(np.any(dp != 0.0) or np.any(ddp != 0.0))
+        moving = bool(np.count_nonzero(dp) or np.count_nonzero(ddp))  # a rate or acceleration != 0 (or NaN)
         if abs(det) < 1e-6 * L1 * L2:  # |sin(theta2 - theta1)| below acos resolution near +-1
             if moving:
                 raise ValueError(
@@ -136,11 +136,11 @@ class TwoLinkKinematics:
                 )
             return JointReference(theta, np.zeros(2), np.zeros(2))
         # J^-1 = (1/det) [[L2 c2, L2 s2], [-L1 c1, -L1 s1]]
-        jinv = np.array([[L2 * c2, L2 * s2], [-L1 * c1, -L1 * s1]]) / det
-        dtheta = jinv @ dp
-        w1, w2 = float(dtheta[0]), float(dtheta[1])
+        jinv = np.array([[L2 * c2 / det, L2 * s2 / det], [-L1 * c1 / det, -L1 * s1 / det]])
+        dtheta = jinv.dot(dp)
+        w1, w2 = dtheta.tolist()
         jdot_dtheta = np.array(
             [-L1 * c1 * w1 * w1 - L2 * c2 * w2 * w2, -L1 * s1 * w1 * w1 - L2 * s2 * w2 * w2]
         )
-        ddtheta = jinv @ (ddp - jdot_dtheta)
+        ddtheta = jinv.dot(ddp - jdot_dtheta)
         return JointReference(theta, dtheta, ddtheta)

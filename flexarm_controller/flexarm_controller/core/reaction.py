@@ -52,12 +52,12 @@ class JointDamping:
 
     def __call__(self, v: np.ndarray) -> LawOutput:
         """Torque for the state estimate v (only its joint rates are used); zero if they are not finite."""
-        w = np.asarray(v, dtype=float)[self.idx_dtheta]
-        if not np.all(np.isfinite(w)):
+        w1, w2 = np.asarray(v, dtype=float)[self.idx_dtheta].tolist()
+        if not (math.isfinite(w1) and math.isfinite(w2)):
             f = np.zeros(2)
             return LawOutput(f=f, f_raw=f.copy(), sigma=np.zeros(2), sigma_norm=0.0, saturated=False)
-        f_raw = -self.damping * np.array([w[0], w[1] - w[0]])
-        r = float(np.max(np.abs(f_raw) / self.torque_limit))
+        f_raw = -self.damping * np.array([w1, w2 - w1])
+        r = float((np.abs(f_raw) / self.torque_limit).max())
         f = f_raw / r if r > 1.0 else f_raw
         return LawOutput(f=f, f_raw=f_raw, sigma=np.zeros(2), sigma_norm=0.0, saturated=r > 1.0)
 

@@ -97,9 +97,10 @@ class SafetyMonitor:
             return None
         lim = self.limits
         tip = np.asarray(tip, dtype=float).reshape(2)
-        if not finite or not np.all(np.isfinite(tip)):
+        if not finite or not np.isfinite(tip).all():
             return self._stop(t, "inconsistent estimate: state estimate not finite")
-        e = float(np.linalg.norm(tip - self._hold))
+        d = tip - self._hold
+        e = math.sqrt(d.dot(d))  # |tip - p_c|, as np.linalg.norm computes it
         self.max_excursion = max(self.max_excursion, e)
         if e >= lim.envelope_radius:
             return self._stop(

@@ -76,13 +76,13 @@ class SlidingModeLaw:
 
     def __call__(self, v_e: np.ndarray) -> LawOutput:
         """Evaluate eq. (53) for the error state v_e = v_hat - v_eq (eq. 41)."""
-        sigma = self._S @ v_e  # eq. (52)
-        nrm = math.sqrt(float(sigma @ sigma))
-        f_raw = -(self._K @ v_e) - (self.F / (nrm + self.delta)) * sigma  # eq. (53)
+        sigma = self._S.dot(v_e)  # eq. (52)
+        nrm = math.sqrt(float(sigma.dot(sigma)))
+        f_raw = -self._K.dot(v_e) - (self.F / (nrm + self.delta)) * sigma  # eq. (53)
         if self.saturation == "scale":
-            r = float(np.max(np.abs(f_raw) / self.torque_limit))
+            r = float((np.abs(f_raw) / self.torque_limit).max())
             f = f_raw / r if r > 1.0 else f_raw
         else:
             f = np.minimum(np.maximum(f_raw, -self.torque_limit), self.torque_limit)
-        saturated = bool(np.any(f != f_raw))
+        saturated = bool((f != f_raw).any())
         return LawOutput(f=f, f_raw=f_raw, sigma=sigma, sigma_norm=nrm, saturated=saturated)

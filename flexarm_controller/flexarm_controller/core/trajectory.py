@@ -20,6 +20,7 @@ the motion that was left at ``t_cut``, re-planned from ``start`` beginning at
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -232,6 +233,8 @@ class WaypointTrajectory(Trajectory):
         self._dur = dur.copy()
         self._t0 = float(start_time)
         self._bounds = self._t0 + np.concatenate([[0.0], np.cumsum(dur)])
+        self._bounds_list = self._bounds.tolist()  # for bisect (per-sample segment lookup)
+        self._delta = np.diff(wp, axis=0)  # segment vectors wp[j + 1] - wp[j]
         self._min_segment_time = float(min_segment_time)
 
     @property
@@ -261,7 +264,7 @@ class WaypointTrajectory(Trajectory):
 
     def _segment(self, t: float) -> int:
         """Index of the segment active at t (the last one after the end)."""
-        j = int(np.searchsorted(self._bounds, t, side="right")) - 1
+        j = bisect.bisect_right(self._bounds_list, t) - 1  # = np.searchsorted(..., side="right") - 1
         return min(max(j, 0), len(self._dur) - 1)
 
     def sample(self, t: float) -> TipReference:
@@ -269,7 +272,7 @@ class WaypointTrajectory(Trajectory):
         j = self._segment(t)
         T = self._dur[j]
         s, ds, dds = quintic((t - self._bounds[j]) / T)
-        d = self._wp[j + 1] - self._wp[j]
+        d = self._delta[j]
         return TipReference(self._wp[j] + s * d, (ds / T) * d, (dds / (T * T)) * d)
 
     def point_behind(

@@ -62,10 +62,11 @@ class BeamRange:
         """Return (deflection_ratio (2,), bending_stress (2,) in Pa) of the state v (eq. 11 order)."""
         u = np.asarray(v, dtype=float)[self._idx_u]
         N = self.n_modes
-        ratio = np.empty(2)
-        stress = np.empty(2)
+        # rows: |u_1(x)| / l1, |u_2(x)| / l2, stress 1, stress 2 on the grid (one product per matrix)
+        grid = np.empty((4, self._phi[0].shape[0]))
         for i in range(2):
             ui = u[i * N : (i + 1) * N]
-            ratio[i] = np.max(np.abs(self._phi[i] @ ui))
-            stress[i] = np.max(np.abs(self._phi2[i] @ ui))
-        return ratio, stress
+            np.dot(self._phi[i], ui, out=grid[i])
+            np.dot(self._phi2[i], ui, out=grid[2 + i])
+        peak = np.maximum.reduce(np.abs(grid, out=grid), axis=1)
+        return peak[:2], peak[2:]

@@ -711,9 +711,20 @@ class FlexArmModel:
         """Noise-free output y = C v of eq. (13), shape (..., 4)."""
         return np.asarray(v) @ self._C.T
 
+    def _is_single(self, v: NDArray) -> bool:
+        """True for one real float64 state of shape (n_state,), where the per-sample fast paths apply."""
+        return v.dtype is _F64 and v.shape == (self.n_state,)
+
+    def _tip_deflection_single(self, v: NDArray) -> tuple[float, float]:
+        """(u_1(l1), u_2(l2)) of one state as floats (the same dot products as the batched path)."""
+        N, i = self.n_modes, 2 * self.n_modes
+        return float(v[i : i + N].dot(self._e1)), float(v[i + N : i + 2 * N].dot(self._e2))
+
     def tip_deflection(self, v: ArrayLike) -> NDArray:
         """Beam-end deflections (u_1(l1), u_2(l2)) (m) of eq. (59), shape (..., 2)."""
         v = np.asarray(v)
+        if self._is_single(v):
+            return np.array(self._tip_deflection_single(v))
         N = self.n_modes
         u = v[..., self.idx_u]
         return np.stack([u[..., :N] @ self._e1, u[..., N:] @ self._e2], axis=-1)
@@ -721,6 +732,14 @@ class FlexArmModel:
     def tip_position(self, v: ArrayLike) -> NDArray:
         """Tool-point position (X, Y) (m) of eqs. (57)-(58), shape (..., 2)."""
         v = np.asarray(v)
+        if self._is_single(v):  # one state (per sample): scalar math, no array temporaries
+            t1, t2 = v.item(-2), v.item(-1)
+            if math.isfinite(t1) and math.isfinite(t2):  # else np.cos's NaN (math.cos raises)
+                d1, d2 = self._tip_deflection_single(v)
+                c1, s1, c2, s2 = math.cos(t1), math.sin(t1), math.cos(t2), math.sin(t2)
+                X = self.L1 * c1 - d1 * s1 + self.L2 * c2 - d2 * s2  # eq. (57)
+                Y = self.L1 * s1 + d1 * c1 + self.L2 * s2 + d2 * c2  # eq. (58)
+                return np.array([X, Y])
         d = self.tip_deflection(v)
         t1, t2 = v[..., -2], v[..., -1]
         c1, s1, c2, s2 = np.cos(t1), np.sin(t1), np.cos(t2), np.sin(t2)

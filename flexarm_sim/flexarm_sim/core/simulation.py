@@ -200,6 +200,7 @@ class Plant:
         self._v = v
         self._k = 0
         self._events: list[Event] = []
+        self._quiet_until: float = math.inf  # steps k below it are event-free (``_first_step``)
         ss = np.random.SeedSequence(self.seed)
         proc, obs = ss.spawn(2)
         self._rng_w = np.random.default_rng(proc)
@@ -233,6 +234,17 @@ class Plant:
         r = t / self.model.dt
         return float(round(r)) if abs(r - round(r)) < _GRID_TOL else r
 
+    def _first_step(self, event: Event) -> int:
+        """First sample k whose step (k, k+1] the event can act in (its impulse, force or a cut).
+
+        An impulse at r = t / dt (grid-snapped) acts in the step with k < r <= k+1; a contact force
+        from s = start / dt acts (or cuts) in every step with s < k+1 (while it lasts). Steps before
+        this one are exactly the event-free step, and no event finishes in them.
+        """
+        if isinstance(event, Impulse):
+            return math.ceil(self._grid(event.time)) - 1
+        return math.floor(self._grid(event.start))
+
     def schedule(self, event: Event) -> None:
         """Schedule an Impulse or a ContactForce; ValueError names the field at fault."""
         if not isinstance(event, Impulse | ContactForce):
@@ -249,6 +261,7 @@ class Plant:
         elif self._grid(event.end) <= self._k:
             raise ValueError(f"end: {event.end} s is not after the current time t = {self.t} s")
         self._events.append(event)
+        self._quiet_until = min(self._quiet_until, self._first_step(event))
 
     def measure(self) -> NDArray[np.float64]:
         """y(k) = C v(k) + eta(k), eta ~ N(0, V) (eq. 16); one noise draw per sample (repeat calls agree)."""
@@ -272,7 +285,7 @@ class Plant:
             raise ValueError(f"f: torques must be finite, got {f}")
         m, k = self.model, self._k
         cm = self._contact
-        if not self._events:  # the common sample: one RK4 step (compiled path), noise, no bookkeeping
+        if k < self._quiet_until:  # the common sample: one RK4 step (compiled path), noise, no bookkeeping
             plan = None if cm is None else cm.plan(self._v, m.dt)
             if plan is None:
                 v = m.step(self._v, f, dt=m.dt, substeps=self.substeps)
@@ -320,6 +333,7 @@ class Plant:
             if (isinstance(ev, Impulse) and self._grid(ev.time) > k + 1)
             or (isinstance(ev, ContactForce) and self._grid(ev.end) > k + 1)
         ]
+        self._quiet_until = min((self._first_step(ev) for ev in self._events), default=math.inf)
         return self._finish(v, k, acted)
 
     def _finish(self, v: NDArray, k: int, acted: bool) -> bool:
