@@ -10,7 +10,7 @@ OUT ?= out
 TEST_DIRS := flexarm_sim/test flexarm_estimator/test flexarm_controller/test ros2_ws/tools/test tests
 PYTEST_ARGS ?=
 
-.PHONY: setup demo test lint format bench clean distclean
+.PHONY: setup demo test lint format bench bench-campaign clean distclean
 
 setup:            ## venv + pinned deps + CMake fix + colcon build (idempotent)
 	bash scripts/setup.sh
@@ -32,6 +32,9 @@ format: setup
 
 bench: setup      ## benchmarks: print figures (no pass/fail)
 	$(ACT) && python bench/run_all.py
+
+bench-campaign: setup  ## 1000 calibrated mismatch runs on the embedded Dask cluster (~15 min)
+	$(ACT) && python bench/bench_campaign.py
 
 clean:
 	rm -rf $(OUT) ros2_ws/build ros2_ws/install ros2_ws/log

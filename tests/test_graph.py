@@ -195,6 +195,12 @@ def test_nis_collision_detected_and_tip_held(tmp_path):
     assert 1.000 <= t_first <= 1.005, t_first
     assert msgs["/flexarm/collision"][0][1].method == "nis"
     assert _hold_error_after(msgs, t_first) <= 5e-3
+    # the refined isolation, isolation_window (30 ms) after the event: link 1, 0.15 m, 0.1 N s, t_c = 1 s
+    (iso,) = [m for _, m in msgs["/flexarm/collision_isolation"]]
+    assert stamp_s(iso) == pytest.approx(t_first + 0.030, abs=1e-9)
+    assert iso.link == 1 and abs(iso.position - 0.15) <= 0.005 and abs(abs(iso.impulse) - 0.1) <= 0.005
+    t_est = iso.estimated_time.sec + iso.estimated_time.nanosec * 1e-9
+    assert abs(t_est - 1.0) <= 3e-4
 
 
 def test_tracking_without_collision(tmp_path):

@@ -16,7 +16,5 @@ reaction: suspend
 detector: nis
 detectors: [paper, nis]
 calibration: {runs: 60, false_alarms_per_hour: 1.0, strain_model_error: measure, passes: 2}
-# after an impact the modes the filter leaves out ring for seconds in the root strain: the filter takes
-# them as strain measurement error from the first event on (ukf.yaml strain_model_error_after_event;
-# measured here: 13 of 20 holds end in a safety stop without it, 2 with 1e-6)
-parameters: {ukf: {strain_model_error_after_event: 1.0e-6}}
+# the base's ukf keeps strain_model_error_after_event = 1e-6 (nis_collision.yaml): after an impact the
+# modes the filter leaves out ring for seconds in the root strain

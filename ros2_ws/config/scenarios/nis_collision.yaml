@@ -16,4 +16,8 @@ noise: {process: true, observation: true}
 # what it says; measured on 12 random hits of ~4 % deflection on either link: all detected at the first
 # sample, 5 of them missed with the paper's W on every state). Not reopen_while_detected: an impulse is
 # over at once, and on a plant richer than the filter the re-opened filter holds worse (README)
-parameters: {ukf: {process_noise_states: rates}}
+# strain_model_error_after_event: an impact rings the beam modes the filter leaves out (a real arm's, or
+# truth.modes > 2) for seconds; from the first event on the filter takes them as strain measurement
+# error (ukf.yaml; measured on a plant of N = 6, E +-5 %, tip masses +-10 %: 13 of 20 holds end in a
+# safety stop without it, 2 with it; on the filter's own model the hold is unchanged, 0.65 vs 0.70 mm)
+parameters: {ukf: {process_noise_states: rates, strain_model_error_after_event: 1.0e-6}}

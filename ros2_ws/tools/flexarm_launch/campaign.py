@@ -212,7 +212,6 @@ def run_campaign(
     specs = expand(c)
     have = {r["run_id"] for r in done}
     todo = [s for s in specs if s.run_id not in have]
-    prog = _Progress(len(specs), len(have))
     if not todo and not (calibrate and not cal_file.is_file()):
         return read_results(path)
     cluster = None
@@ -238,6 +237,7 @@ def run_campaign(
                 + ", ".join(f"{k} = {v:.4g}" for k, v in cal["parameters"].items())
                 + f" -> {cal_file}\n"
             )
+        prog = _Progress(len(specs), len(have))  # after the calibration: the ETA is of the runs
         futures = [
             client.submit(
                 evaluate_run, s, list(c["detectors"]), window_s, key=f"flexarm-run-{c['name']}-{s.run_id}"

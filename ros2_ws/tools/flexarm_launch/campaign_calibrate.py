@@ -133,9 +133,17 @@ def fit_tail(
     from scipy.stats import chi2, genpareto
 
     pooled = np.concatenate([np.asarray(s, float)[np.isfinite(s)] for s in stats])
-    base = float(np.quantile(pooled, 0.995))
-    peaks = np.sort(np.concatenate([cluster_peaks(s, base, rearm) for s in stats]))[::-1]
-    out: dict[str, Any] = {"hours": hours, "base_level": base, "clusters": int(len(peaks))}
+    for q in (0.995, 0.99, 0.98, 0.95, 0.9):  # a slow statistic (r(k)) clusters: lower the base level
+        base = float(np.quantile(pooled, q))
+        peaks = np.sort(np.concatenate([cluster_peaks(s, base, rearm) for s in stats]))[::-1]
+        if len(peaks) >= 80:
+            break
+    out: dict[str, Any] = {
+        "hours": hours,
+        "base_level": base,
+        "base_quantile": q,
+        "clusters": int(len(peaks)),
+    }
     m = int(min(200, len(peaks) // 4))
     if m < 20:
         top = float(peaks[0]) if len(peaks) else base

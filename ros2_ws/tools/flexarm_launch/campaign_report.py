@@ -22,7 +22,8 @@ Per detector (``summary.json``: ``{"nis": {...}, "paper": {...}}``):
   every bin has >= 95 % of its hits detected (None: no such bin);
 * ``price`` (with a calibration): per false-alarm rate of the calibration's tail fit, its
   threshold and the smallest detectable impulse per link at it (offline, from the recorded
-  window and pre-impact maxima);
+  window and pre-impact maxima); ``roc_per_hour``: the same sweep, the detection rate against
+  the false alarms per hour of the calibration's tail model;
 * ``obstacles``: the obstacle runs (contact with a post): runs, runs with contact, detection
   rate and delays from the first true contact, link right, position error, hold error;
 * ``range``: the runs' peak beam deflection (p95, max; share beyond 5 % of l_i), peak bending
@@ -204,6 +205,18 @@ def summarize_campaign(
                     }
                 )
             out[d]["price"] = price
+            tail = calibration["tails"].get(d) or {}
+            if tail.get("u") is not None:  # ROC against the calibrated tail: false alarms per hour
+                u, sc, lam = float(tail["u"]), float(tail["scale"]), float(tail["rate_u_per_hour"])
+                levels = u + sc * np.log(lam / np.logspace(np.log10(lam), -3, 40))
+                out[d]["roc_per_hour"] = {
+                    "threshold": [float(x) for x in levels],
+                    "false_alarms_per_hour": [float(lam * np.exp(-(x - u) / sc)) for x in levels],
+                    "detection_probability": [
+                        float(np.mean([_detected_at(r, d, float(x)) for r in hits])) if hits else None
+                        for x in levels
+                    ],
+                }
         out[d]["obstacles"] = _obstacles(obs, d)
         out[d]["range"] = _range(ok)
     return out
@@ -222,21 +235,63 @@ def _figures(results: list[dict[str, Any]], summary: dict[str, Any], out: Path) 
             e = np.array(b["edges_Ns"])
             rate = [np.nan if x is None else x for x in b["rate"]]
             ax1.plot(0.5 * (e[1:] + e[:-1]), rate, "o-", label=f"{d}, link {link}")
-        roc = s["roc"]
-        ax2.plot(roc["false_alarm_fraction"], roc["detection_probability"], "-", label=d)
+        if "roc_per_hour" in s:  # against the calibration's tail model
+            roc = s["roc_per_hour"]
+            ax2.plot(roc["false_alarms_per_hour"], roc["detection_probability"], "-", label=d)
+        else:
+            roc = s["roc"]
+            ax2.plot(roc["false_alarm_fraction"], roc["detection_probability"], "-", label=d)
     ax1.axhline(DETECTION_TARGET, color="0.5", lw=0.8, ls=":")
     ax1.set(xlabel="|impulse| (N s)", ylabel="detected within the window", ylim=(-0.05, 1.05))
-    ax2.set(
-        xlabel="false alarms per run (pre-impact max > threshold)",
-        ylabel="detection probability",
-        xscale="symlog",
-        xlim=(0, 1),
-    )
+    if any("roc_per_hour" in s for s in summary.values()):
+        ax2.set(xlabel="false alarms per hour (calibrated tail)", xscale="log")
+    else:
+        ax2.set(xlabel="false alarms per run (pre-impact max > threshold)", xscale="symlog", xlim=(0, 1))
+    ax2.set(ylabel="hits detected in the window, no false alarm before", ylim=(-0.05, 1.05))
     for ax in (ax1, ax2):
         ax.grid(True, alpha=0.3)
         ax.legend()
     fig.tight_layout()
     p = out / "detection.png"
+    fig.savefig(p, dpi=100)
+    paths.append(p)
+    # delay distribution per detector, isolation errors and holds of the selected detector
+    ok = [r for r in results if not r.get("error") and r["kind"] == "hit"]
+    fig = Figure(figsize=(13, 3.8))
+    FigureCanvasAgg(fig)
+    ax1, ax2, ax3 = fig.subplots(1, 3)
+    bins = np.arange(0.5, 11.5, 1.0)
+    for d in summary:
+        delays = [r["detectors"][d]["delay_ms"] for r in ok if r["detectors"][d]["detected"]]
+        if delays:
+            ax1.hist(delays, bins=bins, alpha=0.6, label=d)
+    ax1.set(xlabel="detection delay (ms)", ylabel="hits")
+    inside = [r for r in ok if not r.get("stopped_by_range_check") and r.get("isolation")]
+    pos = [
+        1e3 * r["isolation"]["position_error_m"]
+        for r in inside
+        if r["isolation"]["position_error_m"] is not None
+    ]
+    imp = [
+        100 * r["isolation"]["impulse_error_rel"]
+        for r in inside
+        if r["isolation"]["impulse_error_rel"] is not None
+    ]
+    if pos:
+        ax2.hist(np.clip(pos, 0, 50), bins=25, alpha=0.7, label="position (mm, clipped at 50)")
+    if imp:
+        ax2.hist(np.clip(imp, 0, 50), bins=25, alpha=0.7, label="impulse (%, clipped at 50)")
+    ax2.set(xlabel="isolation error", ylabel="hits")
+    holds = [r["hold_error_mm"] for r in ok if not r.get("stopped_by_range_check") and r.get("hold_error_mm")]
+    if holds:
+        ax3.hist(np.clip(holds, 0, 100), bins=25, color="C2")
+    ax3.set(xlabel="hold error vs the true impact point (mm, clipped at 100)", ylabel="hits")
+    for ax in (ax1, ax2, ax3):
+        ax.grid(True, alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend()
+    fig.tight_layout()
+    p = out / "isolation.png"
     fig.savefig(p, dpi=100)
     paths.append(p)
     return paths
