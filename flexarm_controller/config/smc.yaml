@@ -39,6 +39,7 @@
     # stop after a 0.1 N s impulse stays saturated and the arm wanders off (issue #5 report).
     torque_limit: [20.0, 20.0]
     modes: 2               # N, modes per link of the model the design uses (must match the estimator)
+    dt: 1.0e-3             # Delta t, s: the model's sample period (eq. 15); the same as plant and ukf (flexarm launch passes the scenario's)
     arm_params_file: ""    # arm parameter YAML for flexarm_sim.load_params ("" = flexarm_sim's default)
     # Linearisation point of A_e, B_e (eq. 44): "zero" (paper's literal A(0): arm stretched),
     # "start" (reference configuration at the trajectory's start), "angles" (linearization_angles, rad)

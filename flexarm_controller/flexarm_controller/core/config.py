@@ -103,6 +103,7 @@ class ControllerConfig:
     nis_bound: float
     nis_time: float
     stop_damping: tuple[float, float]
+    dt: float = 1e-3  # Δt of the model (s): the same as the plant's and the ukf's
 
 
 def _num(values: Mapping[str, Any], key: str, *, positive: bool = False, nonneg: bool = False) -> float:
@@ -190,6 +191,9 @@ def validate(values: Mapping[str, Any]) -> ControllerConfig:
     n_modes = _int(values, "modes")
     if n_modes < 1:
         raise ConfigError("modes", f"must be >= 1, got {n_modes}")
+    dt = _num(values, "dt", positive=True)
+    if dt > 0.1:
+        raise ConfigError("dt", f"{dt} s is not a plausible sample period (expected ~1e-3 s)")
     arm_file = values.get("arm_params_file", "")
     if not isinstance(arm_file, str):
         raise ConfigError("arm_params_file", f"must be a path string, got {arm_file!r}")
@@ -251,6 +255,7 @@ def validate(values: Mapping[str, Any]) -> ControllerConfig:
         delta=delta,
         torque_limit=(lim[0], lim[1]),
         n_modes=n_modes,
+        dt=dt,
         arm_params_file=arm_file,
         linearization=lin,
         linearization_angles=(lin_angles[0], lin_angles[1]),
@@ -328,7 +333,10 @@ def build_model(cfg: ControllerConfig) -> Any:
     from flexarm_sim.core.params import ParameterError, load_params
 
     try:
-        params = load_params(cfg.arm_params_file) if cfg.arm_params_file else load_params()
+        kwargs: dict[str, Any] = {"overrides": {"dt": cfg.dt}}  # the scenario's Δt, as plant and ukf get it
+        if cfg.arm_params_file:
+            kwargs["path"] = cfg.arm_params_file
+        params = load_params(**kwargs)
     except ParameterError as exc:
         raise ConfigError("arm_params_file", str(exc)) from exc
     return FlexArmModel(params, n_modes=cfg.n_modes)
