@@ -18,7 +18,7 @@ def test_shipped_scenarios_are_valid():
 def test_paper_collision_is_section_6_2():
     sc = load(resolve_scenario("paper_collision"))
     assert sc["collision"] == {"link": 1, "position": 0.15, "time": 1.0, "impulse": 0.5}
-    assert sc["detector"]["method"] == "paper" and sc["detector"]["threshold"] == 1e-7
+    assert sc["detector"]["method"] == "paper" and sc["detector"]["paper_threshold"] == 1e-7
     hard = load(resolve_scenario("hard_collision"))
     assert hard["collision"] == dict(sc["collision"], impulse=1.0)
     skip = ("name", "collision", "parameters")
@@ -41,6 +41,23 @@ def test_set_overrides_any_key():
     assert sc["collision"]["link"] == 2 and sc["collision"]["position"] == 0.15
     sc = load(resolve_scenario("paper_collision"), ["collision=null"])
     assert sc["collision"] is None
+
+
+def test_switching_the_detector_never_inherits_the_other_threshold():
+    from flexarm_launch.launch import node_parameters
+
+    sc = load(resolve_scenario("paper_tracking"), ["detector.method=nis"])
+    ukf = node_parameters(sc, autostart=True, min_subscribers=1)["ukf"]
+    assert ukf["detector"] == "nis" and "nis_threshold" not in ukf  # the chi-square quantile, not 1e-7
+    assert ukf["paper_threshold"] == 1e-7
+    sc = load(resolve_scenario("nis_collision"), ["detector.method=paper"])
+    ukf = node_parameters(sc, autostart=True, min_subscribers=1)["ukf"]
+    assert ukf["detector"] == "paper" and ukf["paper_threshold"] == 1e-7
+    sc = load(resolve_scenario("nis_collision"), ["dt=0.002", "duration=2.0", "collision.time=0.5"])
+    params = node_parameters(sc, autostart=True, min_subscribers=1)
+    assert (
+        params["smc"]["dt"] == params["ukf"]["dt"] == params["plant"]["dt"] == 0.002
+    )  # dt reaches all three
 
 
 def test_set_reads_exponent_numbers_as_numbers():
@@ -67,7 +84,9 @@ def test_set_reads_exponent_numbers_as_numbers():
         (["modes=0"], "modes"),
         (["mode=sometimes"], "mode"),
         (["detector.method=magic"], "detector.method"),
-        (["detector.threshold=-1"], "detector.threshold"),
+        (["detector.paper_threshold=-1"], "detector.paper_threshold"),
+        (["detector.nis_threshold=0"], "detector.nis_threshold"),
+        (["detector.threshold=1e-7"], "detector.threshold: replaced by"),
         (["trajectory.D=2.0"], "trajectory.D"),
         (["noise.process=3"], "noise.process"),
         (["colision.link=1"], "colision"),

@@ -18,7 +18,14 @@ Adapter only: the per-sample computation is ``flexarm_controller.core.TipControl
   ``watchdog_active`` and recovers on the next valid estimate.
 
 Time is the estimate's stamp, never wall time (the watchdog measures only how long
-the estimates have been missing).
+the estimates have been missing). Clock origin (docs/design.md, "Driver clock"): the
+controller's time is t = t_k − t0, t0 the stamp of the first estimate
+(core/clock.py), so the reference (56) starts at ``start_time`` after the first
+sample whatever the driver's clock origin, and so do the hold, suspend and safety
+timers. An estimate stamped before the last one processed is a driver restart: t0 is
+re-based on it, the controller state reset (``TipController.reset``), counted in
+``ControllerStatus.driver_restarts`` and logged once per restart. Published stamps
+stay the driver's. Parameters the node does not declare end it at start-up (exit 2).
 """
 
 from __future__ import annotations
@@ -47,6 +54,7 @@ from geometry_msgs.msg import Point, PointStamped
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
+from flexarm_controller.core.clock import SampleClock, StampKind
 from flexarm_controller.core.config import ConfigError, build_model, load_defaults, validate
 from flexarm_controller.core.controller import TipController
 from flexarm_controller.core.supervisor import Mode
@@ -54,6 +62,17 @@ from flexarm_msgs.msg import CollisionEvent, ControllerStatus, StateEstimate, To
 from flexarm_msgs.srv import SetSuspend
 
 NAN_POINT = (math.nan, math.nan)
+
+
+def undeclared_parameters(node: Node) -> list[str]:
+    """Names given to ``node`` (params file, ``-p``) that it did not declare, sorted.
+
+    Call after the node declared all its parameters. ``use_sim_time`` (declared by rclpy)
+    and ``qos_overrides.*`` (read by rclpy when publishers are created) are never unknown.
+    """
+    given = set(getattr(node, "_parameter_overrides", {}) or {})
+    declared = set(getattr(node, "_parameters", {}) or {}) | {"use_sim_time"}
+    return sorted(n for n in given - declared if not n.startswith("qos_overrides."))
 
 
 class SmcNode(Node):
@@ -68,6 +87,9 @@ class SmcNode(Node):
         for key, default in defaults.items():
             self.declare_parameter(key, default, ParameterDescriptor(dynamic_typing=True))
             values[key] = self.get_parameter(key).value
+        unknown = undeclared_parameters(self)
+        if unknown:
+            raise ConfigError(unknown[0], "unknown parameter of node smc (not declared; a typo?)")
         self.cfg = validate(values)  # ConfigError names the key
         self.model = build_model(self.cfg)
         self.ctrl = TipController(self.model, self.cfg)
@@ -102,13 +124,15 @@ class SmcNode(Node):
         self.rejected_estimates = 0
         self.watchdog_trips = 0
         self.watchdog_active = False
-        self._last_ns: int | None = None  # stamp of the last accepted estimate
+        self.driver_restarts = 0
+        self.clock = SampleClock()  # t0 (first estimate's stamp) and the last accepted stamp
         self._last_wall: float | None = None  # monotonic time of the last accepted estimate
         self._safe_ns: int | None = None  # stamp of the last zero-torque watchdog command
         self._last_sigma = math.nan
         self._prev_fired = False
         self._stop_logged = False
         self._events_k: set[int] = set()  # sample indices of collision events received
+        self._early_events: list[CollisionEvent] = []  # events received before the first estimate
         self._deferred: StateEstimate | None = None
         self._sync_timer = None
         period = min(self.cfg.watchdog_timeout / 4.0, 0.005)
@@ -161,13 +185,15 @@ class SmcNode(Node):
         msg.saturated_commands = self.ctrl.saturated_commands
         msg.rejected_estimates = self.rejected_estimates
         msg.watchdog_trips = self.watchdog_trips
+        msg.driver_restarts = self.driver_restarts
         self._publish(self.pub_status, msg)
 
-    def _publish_command(self, stamp: Any, f: Sequence[float]) -> None:
+    def _publish_command(self, stamp: Any, f: Sequence[float], safe_stop: bool = False) -> None:
         cmd = self._cmd
         cmd.header.stamp = stamp
         cmd.torque[0] = float(f[0])
         cmd.torque[1] = float(f[1])
+        cmd.safe_stop = bool(safe_stop)
         self._publish(self.pub_cmd, cmd)
         self.commands_sent += 1
 
@@ -176,11 +202,11 @@ class SmcNode(Node):
         if self._deferred is not None:  # keep the order: the deferred one goes first
             self._flush_deferred()
         t_ns = stamp_to_ns(msg.header.stamp)
-        if self._last_ns is not None and t_ns <= self._last_ns:
-            what = "repeated" if t_ns == self._last_ns else "stale"
-            self._reject(f"{what} stamp {t_ns * 1e-9:.6f} s (last {self._last_ns * 1e-9:.6f} s)")
+        st = self.clock.classify(t_ns)
+        if st.kind is StampKind.REPEAT:
+            self._reject(f"repeated stamp {t_ns * 1e-9:.6f} s")
             return
-        v = finite_vector(msg.state, self.n)
+        v = finite_vector(msg.state, self.n)  # a RESTART stamp is handled in _process
         if v is None:
             self._reject(f"state must be {self.n} finite values, got {len(msg.state)}")
             if len(msg.state) == self.n and self.ctrl.mode is not Mode.TRACKING:
@@ -188,7 +214,7 @@ class SmcNode(Node):
                 # latches the damped stop and commands zero torque for this sample
                 self._process(msg, t_ns, np.asarray(msg.state, dtype=float))
             return
-        k = int(round(t_ns / self.dt_ns))
+        k = self._k(t_ns)
         rising = bool(msg.detector_fired) and not self._prev_fired
         wait = (
             rising
@@ -216,11 +242,42 @@ class SmcNode(Node):
             v = finite_vector(msg.state, self.n)
             self._process(msg, t_ns, v if v is not None else np.asarray(msg.state, dtype=float))
 
+    def _k(self, t_ns: int) -> int:
+        """Sample index relative to t0 (the stamp itself before the first estimate)."""
+        rel = self.clock.relative_ns(t_ns)
+        return int(round((t_ns if rel is None else rel) / self.dt_ns))
+
+    def _driver_restart(self, t_ns: int) -> None:
+        """The driver's clock went back: re-base t0, reset the controller state, count and log it."""
+        last = self.clock.last_ns
+        self.clock.reset()
+        self.ctrl.reset()
+        self.driver_restarts += 1
+        self._prev_fired = False
+        self._stop_logged = False
+        self._events_k.clear()
+        self._safe_ns = None
+        self.get_logger().warning(
+            f"driver restart: estimate stamped {t_ns * 1e-9:.6f} s after {(last or 0) * 1e-9:.6f} s; "
+            f"clock origin t0 re-based, controller reset to TRACKING (driver_restarts {self.driver_restarts})"
+        )
+
     def _process(self, msg: StateEstimate, t_ns: int, v: np.ndarray) -> None:
         self._prev_fired = bool(msg.detector_fired)
         mode_before = self.ctrl.mode
-        out = self.ctrl.step(t_ns * 1e-9, v, nis=float(msg.nis))
-        self._last_ns = t_ns
+        st = self.clock.classify(t_ns)
+        if st.kind is StampKind.REPEAT:  # (a deferred estimate overtaken by a later one)
+            self._reject(f"repeated stamp {t_ns * 1e-9:.6f} s")
+            return
+        if st.kind is StampKind.RESTART:
+            self._driver_restart(t_ns)
+            st = self.clock.classify(t_ns)
+        self.clock.accept(st)
+        if self._early_events:  # events that came before the first estimate, now that t0 is set
+            early, self._early_events = self._early_events, []
+            for ev in early:
+                self._on_collision(ev)
+        out = self.ctrl.step(st.t, v, nis=float(msg.nis))
         self._last_wall = time.monotonic()
         self._safe_ns = None
         self._last_sigma = out.sigma_norm
@@ -249,11 +306,25 @@ class SmcNode(Node):
 
     def _on_collision(self, msg: CollisionEvent) -> None:
         t_ns = stamp_to_ns(msg.header.stamp)
-        k = int(round(t_ns / self.dt_ns))
-        self._events_k.add(k)
+        rel = self.clock.relative_ns(t_ns)
+        if rel is None:
+            # before the first estimate: the event's own topic can overtake the estimates (DDS
+            # orders one topic only); kept, and taken once the first estimate has set t0
+            self._early_events.append(msg)
+            return
+        if rel < 0:
+            # stamped before t0: an event of the driver's previous run
+            self.ctrl.collisions_ignored += 1
+            self.get_logger().info(
+                f"collision event stamped {t_ns * 1e-9:.6f} s ignored: " + "older than the clock origin t0"
+            )
+            return
+        self._events_k.add(self._k(t_ns))
         on_ns = stamp_to_ns(msg.estimated_time)
-        t_onset = on_ns * 1e-9 if 0 < on_ns < t_ns else None  # unset (0) or not earlier: unknown
-        ok, text = self.ctrl.notify_collision(t_ns * 1e-9, t_onset)
+        on_rel = on_ns - (t_ns - rel)
+        # unset (0), not earlier than the event or before t0: unknown
+        t_onset = on_rel * 1e-9 if on_ns != 0 and 0 <= on_rel < rel else None
+        ok, text = self.ctrl.notify_collision(rel * 1e-9, t_onset)
         text = f"collision event at t = {t_ns * 1e-9:.3f} s (link {msg.link}, {msg.method}): {text}"
         # one severity per call site (rclpy refuses to change it between calls)
         if ok:
@@ -284,10 +355,15 @@ class SmcNode(Node):
         torque the arm coasts and the Kelvin-Voigt damping takes the vibration
         out. The command is repeated every timeout while the estimates stay
         away, stamped one sample after the previous command (t_last + dt, ...),
-        so it is the newest command the plant has and never collides with the
-        stamp of a command already sent. Armed after the first valid estimate.
+        with ``safe_stop = true``: a lockstep plant never takes it as the command
+        of that sample (the real one, computed when the estimate comes, is), a
+        realtime plant holds it until a real command arrives, and the ukf never
+        lets it replace a real command of the same stamp. So the default 20 ms
+        works under a plain ``ros2 run`` of the nodes in either timing mode.
+        Armed after the first valid estimate.
         """
-        if self._last_wall is None or self._last_ns is None:
+        last_ns = self.clock.last_ns
+        if self._last_wall is None or last_ns is None:
             return
         now = time.monotonic()
         if now - self._last_wall < self.cfg.watchdog_timeout:
@@ -297,12 +373,12 @@ class SmcNode(Node):
             self.watchdog_trips += 1
             self.get_logger().error(
                 f"watchdog: no valid state_estimate for {self.cfg.watchdog_timeout * 1e3:.0f} ms "
-                f"after t = {self._last_ns * 1e-9:.3f} s: commanding zero torque"
+                f"after t = {last_ns * 1e-9:.3f} s: commanding zero torque (safe_stop)"
             )
         self._last_wall = now  # next safe command after another timeout
-        self._safe_ns = (self._safe_ns if self._safe_ns is not None else self._last_ns) + self.dt_ns
+        self._safe_ns = (self._safe_ns if self._safe_ns is not None else last_ns) + self.dt_ns
         stamp = ns_to_stamp(self._safe_ns)
-        self._publish_command(stamp, (0.0, 0.0))
+        self._publish_command(stamp, (0.0, 0.0), safe_stop=True)
         self._publish_status(stamp)
 
     def close(self) -> None:

@@ -237,13 +237,35 @@ def test_bad_estimates_are_rejected_without_crash(graph):
     probe.estimate(106, bad_nan)  # NaN
     probe.estimate(107, np.zeros(7))  # wrong size
     probe.estimate(105)  # repeated stamp
-    probe.estimate(103)  # stale stamp
     probe.estimate(108)  # good
     assert probe.spin_until(lambda: len(probe.refs) == 2 and len(probe.status) == 2)
-    assert probe.status[-1].rejected_estimates - rejected0 == 4
+    assert probe.status[-1].rejected_estimates - rejected0 == 3
     assert [stamp_k(c) for c in probe.cmds] == [105, 108]
     assert [stamp_k(r) for r in probe.refs] == [105, 108]
+    assert all(not c.safe_stop for c in probe.cmds)
     assert proc.poll() is None
+
+
+def test_backward_stamp_is_a_driver_restart_that_rebases_t0(graph):
+    """Issue #12: an older stamp is a restart: t0 re-based, state reset, counted; never jammed."""
+    _, probe = graph
+    probe.estimate(3000, rest_state((0.48, 0.02)))
+    assert probe.spin_until(lambda: len(probe.status) == 1)
+    assert probe.call(True).success  # suspended at (0.48, 0.02) before the restart
+    probe.estimate(3001, rest_state((0.48, 0.02)))
+    assert probe.spin_until(lambda: len(probe.status) == 2 and probe.status[-1].mode == "SUSPENDED")
+    restarts0 = probe.status[-1].driver_restarts
+    rejected0 = probe.status[-1].rejected_estimates
+    for k in range(5, 15):  # the driver's clock starts again at 5 ms
+        probe.estimate(k)
+    assert probe.spin_until(lambda: len(probe.status) == 12 and len(probe.refs) == 12)
+    assert [stamp_k(c) for c in probe.cmds[2:]] == list(range(5, 15))  # every sample answered
+    st = probe.status[-1]
+    assert st.driver_restarts == restarts0 + 1 and st.rejected_estimates == rejected0
+    assert st.mode == "TRACKING" and math.isnan(st.hold_position.x)
+    # t0 = 5 ms: the reference restarts at the line's start (0.5, 0) at the first new sample
+    np.testing.assert_allclose([probe.refs[2].point.x, probe.refs[2].point.y], [0.5, 0.0], atol=1e-12)
+    np.testing.assert_allclose(probe.cmds[2].torque, 0.0, atol=1e-9)
 
 
 def test_set_suspend_service(graph):
@@ -327,14 +349,29 @@ def test_watchdog_engages_and_recovers_and_sigterm_exits_zero():
         safe = [c for c in probe.cmds if stamp_k(c) > 2]
         assert safe and stamp_k(safe[0]) == 3
         np.testing.assert_allclose(safe[0].torque, 0.0)
+        # distinguishable from a sample's command (issue #12): a lockstep plant never takes it
+        assert all(c.safe_stop for c in safe) and not any(c.safe_stop for c in probe.cmds[:3])
         assert sorted(stamp_k(c) for c in safe) == [stamp_k(c) for c in safe]  # increasing stamps
         assert [s for s in probe.status if s.watchdog_active][-1].watchdog_trips == 1
         n_before = len(probe.cmds)
         probe.estimate(100)
         assert probe.spin_until(lambda: any(stamp_k(c) == 100 for c in probe.cmds[n_before:]))
+        assert not [c for c in probe.cmds[n_before:] if stamp_k(c) == 100][0].safe_stop
         assert probe.spin_until(lambda: stamp_k(probe.status[-1]) == 100)
         assert not probe.status[-1].watchdog_active
         assert probe.status[-1].watchdog_trips == 1
+
+
+def test_collision_event_before_the_first_estimate_is_kept():
+    """The event's own topic may overtake the estimates (DDS orders one topic): kept until t0 is set."""
+    with running_smc("-p", "watchdog_timeout:=5.0", ns="/flexarm_early") as (_proc, probe):
+        probe.collision(5)
+        probe.spin_until(lambda: False, timeout=0.5)  # delivered before any estimate
+        for k in range(5):
+            probe.estimate(k)
+        probe.estimate(5, fired=True)
+        assert probe.spin_until(lambda: len(probe.status) == 6)
+        assert [m.mode for m in probe.status] == ["TRACKING"] * 5 + ["SUSPENDED"]
 
 
 def test_safety_stop_is_published_latched_and_logged_once():
@@ -380,3 +417,69 @@ def test_bad_parameters_exit_nonzero_naming_the_key():
     finally:
         for proc in procs.values():
             _stop(proc)
+
+
+def test_unknown_parameter_exits_2_naming_the_key():
+    """Issue #12: a typo (``torque_limt``) is refused at start-up, not silently ignored."""
+    proc = start_smc("-p", "torque_limt:=[5.0, 5.0]")
+    try:
+        out, err = proc.communicate(timeout=60)
+    finally:
+        _stop(proc)
+    assert proc.returncode == 2, (out, err)
+    assert "'torque_limt'" in err and "unknown parameter" in err, err
+
+
+def test_any_clock_origin_starts_the_reference_at_the_first_sample():
+    """Issue #12: estimates stamped from 10^6 s: reference at the line's start, no saturated torque."""
+    with running_smc("-p", "watchdog_timeout:=5.0", ns="/flexarm_t0") as (_, probe):
+        k0 = 1_000_000_000  # 10^6 s in samples of 1 ms
+        for k in range(k0, k0 + 10):
+            probe.estimate(k)
+        assert probe.spin_until(lambda: len(probe.refs) == 10 and len(probe.status) == 10)
+        np.testing.assert_allclose([probe.refs[0].point.x, probe.refs[0].point.y], [0.5, 0.0], atol=1e-12)
+        assert [stamp_k(c) for c in probe.cmds] == list(range(k0, k0 + 10))  # the driver's stamps
+        np.testing.assert_allclose(probe.cmds[0].torque, 0.0, atol=1e-9)
+        assert all(np.all(np.abs(c.torque) < 1.0) for c in probe.cmds)  # far below the 20 N m limit
+        assert probe.status[-1].saturated_commands == 0 and probe.status[-1].driver_restarts == 0
+
+
+# ------------------------------------------------------------------ pure: clock origin
+
+
+def test_sample_clock_classifies_first_next_repeat_restart():
+    from flexarm_controller.core.clock import SampleClock, StampKind
+
+    c = SampleClock()
+    st = c.classify(7_000_000)
+    assert st.kind is StampKind.FIRST and st.rel_ns == 0
+    c.accept(st)
+    st = c.classify(9_000_000)
+    assert st.kind is StampKind.NEXT and st.rel_ns == 2_000_000 and st.t == pytest.approx(2e-3)
+    c.accept(st)
+    assert c.classify(9_000_000).kind is StampKind.REPEAT
+    with pytest.raises(ValueError):
+        c.accept(c.classify(9_000_000))
+    st = c.classify(1_000_000)
+    assert st.kind is StampKind.RESTART and st.rel_ns == 0
+    c.accept(st)
+    assert c.t0_ns == 1_000_000 and c.restarts == 1 and c.relative_ns(4_000_000) == 3_000_000
+
+
+def test_controller_reset_starts_the_run_again():
+    from flexarm_controller.core.config import build_model, load_defaults, validate
+    from flexarm_controller.core.controller import TipController
+
+    cfg = validate(load_defaults())
+    ctrl = TipController(build_model(cfg), cfg)
+    v = rest_state()
+    first = [ctrl.step(k * 1e-3, v).f.copy() for k in range(5)]
+    ok, _ = ctrl.set_suspend(True)
+    assert ok and ctrl.mode.value == "SUSPENDED"
+    for k in range(5, 400):
+        ctrl.step(k * 1e-3, v)
+    ctrl.reset()
+    assert ctrl.mode.value == "TRACKING" and ctrl.hold_position is None and ctrl.last_k is None
+    again = [ctrl.step(k * 1e-3, v).f.copy() for k in range(5)]
+    np.testing.assert_allclose(again, first, rtol=0, atol=1e-12)  # the same run from t = 0
+    assert ctrl.resets == 1 and ctrl.commands == 405

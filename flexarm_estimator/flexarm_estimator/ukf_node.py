@@ -9,6 +9,15 @@ protocol of docs/design.md: sample k is filtered when both halves with stamp
 t_k are in and the torque applied over [t_{k−1}, t_k) is known
 (``potentiometer.effort``, else the ``torque_command`` stamped t_{k−1}).
 
+Driver clock (docs/design.md, "Driver clock"): any clock origin works (the filter
+uses stamp differences only). A complete sample stamped before the last processed
+one (not a repeat) is a driver restart: the filter is re-initialised from v̂0, P0,
+the assembler cleared and the detectors re-armed, logged once per restart and
+counted (``driver_restarts``, in the periodic counters line and at exit). A gap
+of more than ``max_gap`` intervals re-initialises the filter (``gap_resets``).
+``ukf/reset`` also forgets the last stamp. Parameters the node does not declare
+(a typo in a params file or ``-p``) end it at start-up with exit code 2.
+
 Run: ``ros2 run flexarm_estimator ukf [--ros-args -r __ns:=/flexarm -p detector:=nis]``.
 """
 
@@ -48,6 +57,17 @@ from .core.estimator import Estimate
 _DYNAMIC = ParameterDescriptor(dynamic_typing=True)
 
 
+def undeclared_parameters(node: Node) -> list[str]:
+    """Names given to ``node`` (params file, ``-p``) that it did not declare, sorted.
+
+    Call after the node declared all its parameters. ``use_sim_time`` (declared by rclpy)
+    and ``qos_overrides.*`` (read by rclpy when publishers are created) are never unknown.
+    """
+    given = set(getattr(node, "_parameter_overrides", {}) or {})
+    declared = set(getattr(node, "_parameters", {}) or {}) | {"use_sim_time"}
+    return sorted(n for n in given - declared if not n.startswith("qos_overrides."))
+
+
 class UkfNode(Node):
     """The ``ukf`` node of the topic contract (docs/design.md)."""
 
@@ -58,6 +78,11 @@ class UkfNode(Node):
         values = {}
         for key, default in defaults.items():
             values[key] = self.declare_parameter(key, default, _DYNAMIC).value
+        unknown = undeclared_parameters(self)
+        if unknown:
+            raise ParameterError(
+                unknown[0], f"unknown parameter of node ukf (not declared; known: {', '.join(defaults)})"
+            )
         self.settings = parse_settings(values)  # ParameterError names the key
         s = self.settings
         self.estimator = build_estimator(s)
@@ -68,7 +93,8 @@ class UkfNode(Node):
         if callable(warmup):
             warmup()
         self.dt_ns = dt_to_ns(self.model.dt)
-        self.assembler = SampleAssembler(self.dt_ns)
+        self.assembler = SampleAssembler(self.dt_ns, max_gap=s.max_gap)
+        self.driver_restarts = 0
         self.rejected: dict[str, int] = {}
         self.throttle = Throttle(s.log_throttle_period)
         self.collisions = 0
@@ -81,6 +107,7 @@ class UkfNode(Node):
         self.create_subscription(JointState, TOPICS["potentiometer"], self._on_potentiometer, DATA_QOS)
         self.create_subscription(TorqueCommand, TOPICS["torque_command"], self._on_torque, DATA_QOS)
         self.create_service(Trigger, SERVICES["ukf_reset"], self._on_reset)
+        self._counters_timer = self.create_timer(10.0, self._log_counters)
         # The estimate message is built once and refilled every sample (rclpy serializes at
         # publish, so reusing it is safe): no per-sample message construction.
         self._est_msg = StateEstimate()
@@ -135,19 +162,62 @@ class UkfNode(Node):
         if f is None:
             self._reject("torque_command", f"non-finite or wrong size {list(msg.torque)}")
             return
-        self._run(self.assembler.add_torque_command(stamp_to_ns(msg.header.stamp), f))
+        safe = bool(getattr(msg, "safe_stop", False))
+        self._run(self.assembler.add_torque_command(stamp_to_ns(msg.header.stamp), f, safe_stop=safe))
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self.estimator.reset()
-        self.assembler.restart()
+        self.assembler.forget_clock()
         response.success = True
-        response.message = "ukf re-initialised to v0, P0; detectors re-armed"
+        response.message = "ukf re-initialised to v0, P0; detectors re-armed; last stamp forgotten"
         self.get_logger().info(response.message)
         return response
 
     # ------------------------------------------------------------- publish
+    def counters_line(self) -> str:
+        """The assembler's and the node's counters in one line (logged every 10 s and at exit)."""
+        c = self.assembler.counters
+        return (
+            f"counters: samples {self.estimator.samples_processed}, driver_restarts {self.driver_restarts}, "
+            f"gap_resets {c.gap_resets}, stale {c.stale}, duplicate {c.duplicate}, "
+            f"incomplete {c.incomplete}, "
+            f"stale_commands {c.stale_commands}, torque_fallbacks {c.torque_fallbacks}, "
+            f"rejected {dict(sorted(self.rejected.items()))}"
+        )
+
+    def _log_counters(self) -> None:
+        self.get_logger().info(self.counters_line())
+
+    def close(self) -> None:
+        """Log the counters once more before the node goes (called by ``run_node``)."""
+        try:
+            self._counters_timer.cancel()
+        except Exception:  # noqa: BLE001 - the timer is already destroyed after the context shut down
+            pass
+        try:
+            self.get_logger().info(self.counters_line())
+        except Exception:  # noqa: BLE001 - logging after the context shut down
+            pass
+
     def _run(self, samples: list) -> None:
         for sample in samples:
+            if sample.driver_restart:
+                self.driver_restarts += 1
+                self.estimator.reset()  # v̂0, P0, detectors re-armed, isolator cleared
+                self.get_logger().warning(
+                    f"driver restart: sample stamped {sample.t_ns * 1e-9:.6f} s is older than the last one "
+                    f"processed; filter re-initialised from v0, P0, detectors re-armed "
+                    f"(driver_restarts {self.driver_restarts})"
+                )
+            elif sample.gap_reset:
+                self.estimator.reset()
+                self.throttle(
+                    "gap",
+                    self.get_logger().warning,
+                    f"gap of more than max_gap = {self.settings.max_gap} samples before t = "
+                    f"{sample.t_ns * 1e-9:.6f} s: filter re-initialised from v0, P0 "
+                    f"(gap_resets {self.assembler.counters.gap_resets})",
+                )
             est = self.estimator.process(sample)
             if est is None:
                 self._reject("filter", f"no finite estimate at t = {sample.t_ns * 1e-9:.6f} s")

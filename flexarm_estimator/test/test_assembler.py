@@ -93,3 +93,90 @@ def test_restart_makes_the_next_sample_update_only():
     a.restart()
     (s,) = _sample(a, 1, np.zeros(2))
     assert s.first and s.torques == ()
+
+
+# ------------------------------------------------------------ driver clock (issue #12)
+
+
+def test_backward_jump_of_a_complete_sample_is_a_driver_restart():
+    a = SampleAssembler(DT)
+    for k in range(100, 140):
+        _sample(a, k, np.zeros(2))
+    a.add_torque_command(139 * DT, np.ones(2))
+    a.add_strain(140 * DT, np.zeros(2))  # a half of the old clock still pending
+    # the driver restarts at t = 0: the first half alone is not a restart yet
+    assert a.add_strain(0, np.array([7.0, 8.0])) == []
+    assert a.counters.driver_restarts == 0
+    (s,) = a.add_potentiometer(0, np.array([0.6, -0.72]), np.zeros(2))
+    assert s.driver_restart and s.first and s.torques == () and s.t_ns == 0
+    np.testing.assert_array_equal(s.y, [7.0, 8.0, 0.6, -0.72])
+    assert a.counters.driver_restarts == 1 and a.last_t_ns == 0
+    # the new clock runs on normally: one interval per sample, no stale rejections
+    stale = a.counters.stale
+    for k in range(1, 10):
+        (s,) = _sample(a, k, np.full(2, k))
+        assert s.t_ns == k * DT and not s.first and not s.driver_restart and len(s.torques) == 1
+    assert a.counters.stale == stale and a.counters.driver_restarts == 1
+    # the old pending half and command are gone: nothing is released at their stamps
+    assert a.add_potentiometer(140 * DT, np.zeros(2), np.zeros(2)) == []
+
+
+def test_a_lone_late_half_or_a_recent_repeat_is_not_a_restart():
+    a = SampleAssembler(DT)
+    _sample(a, 0, np.zeros(2))
+    a.add_strain(DT, np.zeros(2))  # sample 1 loses its potentiometer half ...
+    _sample(a, 2, np.zeros(2))
+    assert a.add_potentiometer(DT, np.zeros(2), np.zeros(2)) == []  # ... which comes late
+    _sample(a, 3, np.zeros(2))
+    for k in range(4, 30):
+        _sample(a, k, np.zeros(2))
+    assert _sample(a, 25, np.zeros(2)) == []  # both halves of a recent sample again: a repeat
+    assert a.counters.driver_restarts == 0 and a.counters.stale >= 3
+    (s,) = _sample(a, 30, np.zeros(2))
+    assert not s.first and len(s.torques) == 1
+
+
+def test_forward_gap_beyond_max_gap_is_a_first_sample_without_enumerating_it():
+    import time
+
+    a = SampleAssembler(DT, max_gap=100)
+    _sample(a, 0, np.zeros(2))
+    (s,) = _sample(a, 100, np.zeros(2))  # exactly max_gap intervals: predicted across
+    assert not s.first and len(s.torques) == 100
+    t0 = time.perf_counter()
+    far = 2**31 - 1  # s: the largest stamp of builtin_interfaces/Time
+    out = a.add_strain(far * 1_000_000_000, np.zeros(2))
+    out += a.add_potentiometer(far * 1_000_000_000, np.zeros(2), None)
+    assert time.perf_counter() - t0 < 0.05  # (2e12 intervals would never finish)
+    (s,) = out
+    assert s.first and s.gap_reset and s.torques == ()
+    assert a.counters.gap_resets == 1
+    # then back to the normal clock: a driver restart, not a hang or a stale rejection forever
+    (s,) = _sample(a, 101, np.zeros(2))
+    assert s.driver_restart and a.counters.driver_restarts == 1
+
+
+def test_forget_clock_accepts_any_next_stamp_and_keeps_the_pending_half():
+    a = SampleAssembler(DT)
+    for k in range(50):
+        _sample(a, k, np.zeros(2))
+    a.add_strain(50 * DT, np.ones(2))  # the current sample's first half is in when the reset comes
+    a.forget_clock()
+    (s,) = a.add_potentiometer(50 * DT, np.zeros(2), np.zeros(2))
+    assert s.first and s.t_ns == 50 * DT  # the pending half was kept: lockstep does not stall
+    a.forget_clock()
+    (s,) = _sample(a, 3, np.zeros(2))  # older than the last stamp: accepted, no restart counted
+    assert s.first and not s.driver_restart and a.counters.driver_restarts == 0
+
+
+def test_safe_stop_command_never_replaces_a_real_one():
+    a = SampleAssembler(DT)
+    _sample(a, 0)
+    a.add_torque_command(0, np.array([0.4, 0.1]))
+    a.add_torque_command(0, np.zeros(2), safe_stop=True)  # the watchdog's, after the real one
+    (s,) = _sample(a, 1)
+    np.testing.assert_array_equal(s.torques[0], [0.4, 0.1])
+    a.add_torque_command(DT, np.zeros(2), safe_stop=True)  # before the real one: replaced by it
+    a.add_torque_command(DT, np.array([0.2, 0.3]))
+    (s,) = _sample(a, 2)
+    np.testing.assert_array_equal(s.torques[0], [0.2, 0.3])

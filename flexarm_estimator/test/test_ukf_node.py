@@ -177,7 +177,7 @@ def test_one_estimate_per_sample_and_bad_input_rejected(harness):
     assert last.step_time_us > 0 and last.step_time_max_us >= last.step_time_us
 
     # bad input: NaN strain, short position array, wrong joint names, NaN effort, NaN torque,
-    # a repeated stamp and a stamp that goes backwards
+    # a repeated stamp; then a complete sample that goes backwards: a driver restart (issue #12)
     k = K
     h.strain(k, (math.nan, 0.0))
     h.pot(k, theta=(0.6,))
@@ -197,13 +197,18 @@ def test_one_estimate_per_sample_and_bad_input_rejected(harness):
     h.ex.spin_once(timeout_sec=0.1)
     assert proc.poll() is None, "ukf died: " + log.read_text()
     ks = [_k(e) for e in h.estimates]
-    assert ks == list(range(K)) + list(range(K + 1, K + 6))  # the bad sample K never produced an estimate
+    # the bad sample K never produced an estimate; the restart at 3 did, and the new clock runs on
+    assert ks == list(range(K)) + [3] + list(range(K + 1, K + 6))
     assert all(_finite(e) for e in h.estimates)
     last = h.estimates[-1]
-    # 5 bad messages (NaN strain, short position, wrong names, NaN effort, inf torque) + 4 stale halves
-    assert last.samples_rejected == 9, last.samples_rejected
-    assert last.samples_processed == K + 5
-    assert "rejected" in log.read_text()
+    # 5 bad messages (NaN strain, short position, wrong names, NaN effort, inf torque) + 2 repeated halves
+    assert last.samples_rejected == 7, last.samples_rejected
+    assert last.samples_processed == K + 6
+    # the restart sample is update-only from v0, P0: the same estimate as sample 0 (same y)
+    np.testing.assert_allclose(h.estimates[K].state, h.estimates[0].state, rtol=0, atol=1e-15)
+    text = log.read_text()
+    assert "rejected" in text
+    assert text.count("driver restart:") == 1, text
 
 
 def test_torque_command_used_when_effort_is_empty_and_reset_service(harness):
@@ -231,6 +236,56 @@ def test_torque_command_used_when_effort_is_empty_and_reset_service(harness):
     assert list(e1.state) != list(e0.state)
     np.testing.assert_allclose(e2.state, e0.state, rtol=0, atol=1e-15)
     np.testing.assert_allclose(e2.covariance_diagonal, e0.covariance_diagonal, rtol=1e-12)
+    # the reset also forgot the last stamp (issue #12): a driver starting again at 0 is accepted
+    fut = h.reset_client.call_async(h.Trigger.Request())
+    assert h.spin_until(fut.done, 10.0) and fut.result().success
+    h.strain(0)
+    h.pot(0, effort=(0.0, 0.0))
+    assert h.spin_until(lambda: len(h.estimates) >= 4, 10.0), log.read_text()
+    assert _k(h.estimates[3]) == 0 and h.estimates[3].samples_rejected == 0
+    assert "driver restart:" not in log.read_text()  # a reset, not a restart
+
+
+def test_huge_forward_gap_and_restart_never_jam(harness):
+    """Issue #12: a stamp near 2**31 s re-initialises (no per-interval work); the clock then goes back."""
+    h, proc, log = harness
+    for k in range(5):
+        h.strain(k)
+        h.pot(k)
+    assert h.spin_until(lambda: len(h.estimates) >= 5, 20.0), log.read_text()
+    far = (2**31 - 1) * 1000  # samples: 2**31 - 1 s
+    h.strain(far)
+    h.pot(far)
+    assert h.spin_until(lambda: len(h.estimates) >= 6, 5.0), "hung on the forward gap: " + log.read_text()
+    for k in range(5, 15):  # the ordinary clock again: a driver restart, then normal samples
+        h.strain(k)
+        h.pot(k)
+    assert h.spin_until(lambda: len(h.estimates) >= 16, 10.0), log.read_text()
+    assert [_k(e) for e in h.estimates] == [*range(5), far, *range(5, 15)]
+    assert all(_finite(e) for e in h.estimates) and proc.poll() is None
+    assert h.estimates[-1].samples_rejected == 0
+    text = log.read_text()
+    assert "gap of more than max_gap" in text and text.count("driver restart:") == 1
+
+
+def test_unknown_parameter_exits_2_naming_the_key(tmp_path):
+    """Issue #12: a typo in a parameter name is refused at start-up (exit 2, key named)."""
+    if not EXE.exists():
+        pytest.skip(f"{EXE} not built")
+    proc = subprocess.Popen(
+        [str(EXE), "--ros-args", "-p", "detectr:=nis"],
+        env=_env(next(_domains)),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        _stop(proc)
+    assert proc.returncode == 2, out
+    assert "'detectr'" in out and "unknown parameter" in out, out
 
 
 def test_sigterm_exits_zero(ukf_proc):

@@ -32,3 +32,6 @@ uint64 saturated_commands
 uint64 rejected_estimates
 uint64 watchdog_trips
 uint64 safety_stops
+# driver restarts seen: an estimate stamped before the last one processed (the driver's
+# clock went back): the controller re-based its clock origin t0 and reset its state
+uint64 driver_restarts

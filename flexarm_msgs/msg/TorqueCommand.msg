@@ -8,3 +8,9 @@ std_msgs/Header header
 
 # [tau1, tau2] in N*m
 float64[2] torque
+
+# true: the smc watchdog's safe-stop command (zero torque, no valid estimate for
+# watchdog_timeout s), not the command of a sample. Its stamp is not a sample the
+# controller acted on: a lockstep plant never takes it as the command of its next
+# sample; a realtime plant applies it as the held torque until a real command comes.
+bool safe_stop

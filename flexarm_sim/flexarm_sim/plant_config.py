@@ -74,7 +74,11 @@ ARM_PREFIX = "arm."
 
 
 class ConfigError(ValueError):
-    """A node parameter is invalid; the message starts with the parameter's name."""
+    """A plant parameter is invalid; ``key`` names it and the message starts with it."""
+
+    def __init__(self, key: str, message: str) -> None:
+        super().__init__(f"{key}: {message}")
+        self.key = key
 
 
 @dataclass(frozen=True)
@@ -130,35 +134,35 @@ class PlantConfig:
 
 def _number(key: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigError(f"{key}: must be a finite number, got {value!r}")
+        raise ConfigError(key, f"must be a finite number, got {value!r}")
     return float(value)
 
 
 def _integer(key: str, value: Any, lo: int, hi: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
-        raise ConfigError(f"{key}: must be an integer, got {value!r}")
+        raise ConfigError(key, f"must be an integer, got {value!r}")
     if value < lo or (hi is not None and value > hi):
         rng = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
-        raise ConfigError(f"{key}: must be {rng}, got {value!r}")
+        raise ConfigError(key, f"must be {rng}, got {value!r}")
     return int(value)
 
 
 def _boolean(key: str, value: Any) -> bool:
     if not isinstance(value, bool):
-        raise ConfigError(f"{key}: must be true or false, got {value!r}")
+        raise ConfigError(key, f"must be true or false, got {value!r}")
     return value
 
 
 def _string(key: str, value: Any) -> str:
     if not isinstance(value, str):
-        raise ConfigError(f"{key}: must be a string, got {value!r}")
+        raise ConfigError(key, f"must be a string, got {value!r}")
     return value
 
 
 def _choice(key: str, value: Any, allowed: Sequence[str]) -> str:
     value = _string(key, value)
     if value not in allowed:
-        raise ConfigError(f"{key}: must be one of {', '.join(allowed)}, got {value!r}")
+        raise ConfigError(key, f"must be one of {', '.join(allowed)}, got {value!r}")
     return value
 
 
@@ -168,16 +172,16 @@ def check_config(values: dict[str, Any], arm_overrides: dict[str, Any] | None = 
     v.update(values)
     mode = _string("mode", v["mode"])
     if mode not in MODES:
-        raise ConfigError(f"mode: must be one of {', '.join(MODES)}, got {mode!r}")
+        raise ConfigError("mode", f"must be one of {', '.join(MODES)}, got {mode!r}")
     dt = _number("dt", v["dt"])
     if not 1e-6 <= dt <= 0.1:
-        raise ConfigError(f"dt: must be a sample period in [1e-6, 0.1] s, got {dt}")
+        raise ConfigError("dt", f"must be a sample period in [1e-6, 0.1] s, got {dt}")
     duration = _number("duration", v["duration"])
     if duration < dt:
-        raise ConfigError(f"duration: must be at least one sample period dt = {dt} s, got {duration}")
+        raise ConfigError("duration", f"must be at least one sample period dt = {dt} s, got {duration}")
     ratio = duration / dt
     if abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio):
-        raise ConfigError(f"duration: must be a whole number of samples of dt = {dt} s, got {duration}")
+        raise ConfigError("duration", f"must be a whole number of samples of dt = {dt} s, got {duration}")
     out = dict(
         mode=mode,
         dt=dt,
@@ -213,7 +217,8 @@ def check_config(values: dict[str, Any], arm_overrides: dict[str, Any] | None = 
         arm_overrides=dict(arm_overrides or {}),
     )
     if out["obstacle_radius"] < 0:
-        raise ConfigError(f"obstacle_radius: must be >= 0 m (0 = no obstacle), got {out['obstacle_radius']}")
+        r = out["obstacle_radius"]
+        raise ConfigError("obstacle_radius", f"must be >= 0 m (0 = no obstacle), got {r}")
     if out["obstacle_radius"] > 0:
         try:
             Obstacle(
@@ -224,25 +229,26 @@ def check_config(values: dict[str, Any], arm_overrides: dict[str, Any] | None = 
                 damping=out["obstacle_damping"],
             )
         except ValueError as exc:
-            raise ConfigError(f"obstacle_{exc}") from None
+            field, _, message = str(exc).partition(": ")  # the core's "radius: ..." -> obstacle_radius
+            raise ConfigError(f"obstacle_{field}", message) from None
     if not 0.0 < out["deflection_limit"] <= 1.0:
         raise ConfigError(
-            f"deflection_limit: must be a ratio of the beam length in (0, 1], got {out['deflection_limit']}"
+            "deflection_limit", f"must be a ratio of the beam length in (0, 1], got {out['deflection_limit']}"
         )
     if out["command_timeout"] <= 0:
-        raise ConfigError(f"command_timeout: must be > 0 s, got {out['command_timeout']}")
+        raise ConfigError("command_timeout", f"must be > 0 s, got {out['command_timeout']}")
     if out["collision_link"]:
         if out["collision_time"] < 0 or out["collision_time"] > duration:
             raise ConfigError(
-                f"collision_time: must be in [0, duration = {duration}] s, got {out['collision_time']}"
+                "collision_time", f"must be in [0, duration = {duration}] s, got {out['collision_time']}"
             )
     if out["contact_link"]:
         if out["contact_start"] < 0:
-            raise ConfigError(f"contact_start: must be >= 0 s, got {out['contact_start']}")
+            raise ConfigError("contact_start", f"must be >= 0 s, got {out['contact_start']}")
         if out["contact_end"] <= out["contact_start"]:
             raise ConfigError(
-                f"contact_end: must be after contact_start = {out['contact_start']} s, "
-                f"got {out['contact_end']}"
+                "contact_end",
+                f"must be after contact_start = {out['contact_start']} s, got {out['contact_end']}",
             )
     return PlantConfig(**out)
 
@@ -256,7 +262,7 @@ def check_position(key: str, params: ArmParams, link: int, x: float) -> None:
     """Raise ConfigError unless 0 < x <= L_link."""
     reach = link_reach(params, link)
     if not 0.0 < x <= reach:
-        raise ConfigError(f"{key}: must be in (0, {reach:g}] m on link {link}, got {x}")
+        raise ConfigError(key, f"must be in (0, {reach:g}] m on link {link}, got {x}")
 
 
 @dataclass
@@ -286,10 +292,10 @@ def build_plant(cfg: PlantConfig, warmup: bool = True) -> PlantCore:
     except ParameterError as exc:
         key = getattr(exc, "key", "")
         if key in ("dt", "n_modes"):
-            raise ConfigError(f"{_ARM_KEYS_SET_ELSEWHERE[key]}: {str(exc).split(': ', 1)[-1]}") from None
+            raise ConfigError(_ARM_KEYS_SET_ELSEWHERE[key], str(exc).split(": ", 1)[-1]) from None
         if key == "file":
-            raise ConfigError(f"params_file: {str(exc).split(': ', 1)[-1]}") from None
-        raise ConfigError(f"{ARM_PREFIX}{exc}") from None
+            raise ConfigError("params_file", f"{str(exc).split(': ', 1)[-1]}") from None
+        raise ConfigError(f"{ARM_PREFIX}{key}", str(exc).split(": ", 1)[-1]) from None
     model = FlexArmModel(params, n_modes=cfg.modes)
     # Compile (or load from cache) the core's fast kernels now, not in the first sample.
     compiled = bool(model.warmup()) if warmup else False

@@ -24,6 +24,12 @@ Timing modes (parameter ``mode``):
   [t_{j+1}, t_{j+2}); it is *late* if it arrives after that step began, and a
   step that begins without it counts as *missing*.
 
+A ``torque_command`` with ``safe_stop`` set (the smc watchdog's zero torque: no valid
+estimate for ``watchdog_timeout`` s) is never the command of a sample: in lockstep it
+is ignored (counted in ``safe_stops``, logged; the plant keeps waiting for the real
+command stamped t_k), in realtime its torque becomes the held torque from the next
+step on until a real command (any valid stamp newer than the last real one) replaces it.
+
 Obstacle (parameters ``obstacle_*``, radius 0 = none): a fixed post in the arm's plane that any
 point of either deflected link or the tool can run into; Hunt-Crossley normal force, see
 :mod:`flexarm_sim.core.contact`. ``ground_truth.contact_force`` carries its force each sample.
@@ -131,9 +137,8 @@ class PlantNode(Node):
                 arm[f.name] = p.value
         unknown = sorted(set(getattr(self, "_parameter_overrides", {})) - set(self._parameters))
         if unknown:
-            raise ConfigError(
-                f"{unknown[0]}: unknown parameter of node plant (known: {', '.join(DEFAULTS)}, arm.*)"
-            )
+            known = ", ".join(DEFAULTS)
+            raise ConfigError(unknown[0], f"unknown parameter of node plant (known: {known}, arm.*)")
         return check_config(values, arm)
 
     def _setup_core(self) -> None:
@@ -158,6 +163,7 @@ class PlantNode(Node):
         self._latest_index = -1  # its sample index j (stamp t_j)
         self._current_step = -1  # realtime: index of the step the loop began last
         self.rejected = 0
+        self.safe_stops = 0  # safe_stop commands of the controller watchdog received
         self.late = 0
         self.missing = 0
         self._wait_since = 0.0
@@ -249,7 +255,8 @@ class PlantNode(Node):
         msg = (
             f"done: samples 0..{self._last_k} in {wall:.3f} s wall "
             f"({self._last_k / wall:.0f} samples/s); "
-            f"commands rejected {self.rejected}, late {self.late}, missing {self.missing}"
+            f"commands rejected {self.rejected}, late {self.late}, missing {self.missing}, "
+            f"safe_stop {self.safe_stops}"
         )
         if not self._lockstep:
             lat = self._rt_lateness * 1e6
@@ -392,10 +399,26 @@ class PlantNode(Node):
                 "nonfinite", f"torque_command: non-finite or wrong-size torque {msg.torque!r} rejected"
             )
             return
-        if self._lockstep:
+        if bool(getattr(msg, "safe_stop", False)):
+            self._on_safe_stop(f, stamp_ns)
+        elif self._lockstep:
             self._on_command_lockstep(f, stamp_ns)
         else:
             self._on_command_realtime(f, stamp_ns)
+
+    def _on_safe_stop(self, f: np.ndarray, stamp_ns: int) -> None:
+        """The controller watchdog's safe stop: lockstep ignores it, realtime holds its torque."""
+        self.safe_stops += 1
+        if not self._lockstep:
+            with self._cmd_lock:
+                self._latest = f  # the held torque; _latest_index stays: the step still counts missing
+        self._throttle(
+            "safe_stop",
+            self.get_logger().warning,
+            f"safe_stop torque_command stamped {stamp_ns * 1e-9:.9f} s "
+            + ("ignored (lockstep waits for the real command)" if self._lockstep else "held")
+            + f" ({self.safe_stops} so far)",
+        )
 
     def _on_command_lockstep(self, f: np.ndarray, stamp_ns: int) -> None:
         if self.done:

@@ -71,6 +71,7 @@ class TipController:
         self.kin = TwoLinkKinematics(model.L1, model.L2, cfg.elbow)
         try:
             traj = trajectory if trajectory is not None else build_trajectory(cfg)
+            self._trajectory = traj  # the reference of a (re)start, kept for reset()
             self.supervisor = SuspendSupervisor(
                 traj, self.kin, cfg.resume_from, cfg.min_replan_time, brake_time=cfg.suspend_brake_time
             )
@@ -165,28 +166,53 @@ class TipController:
         self.recovery_samples = 0
         #: spectral radius of the linearised sampled loop (>= 1: the gains are too high for dt)
         self.sampled_radius = sampled_loop_radius(self.design, cfg.F, cfg.delta, self.dt)
-        self.history = EstimateHistory(model)  # v_hat(k|k) and f(k) by sample index (hold point)
         self.compliant_law = JointDamping(cfg.compliant_damping, cfg.torque_limit, model.idx_dtheta)
         self.stop_law = JointDamping(cfg.stop_damping, cfg.torque_limit, model.idx_dtheta)
-        self.safety = SafetyMonitor(
-            SafetyLimits(
-                cfg.envelope_radius,
-                cfg.divergence_time,
-                cfg.divergence_margin,
-                cfg.saturation_time,
-                cfg.nis_bound,
-                cfg.nis_time,
-            ),
-            self.dt,
+        self._limits = SafetyLimits(
+            cfg.envelope_radius,
+            cfg.divergence_time,
+            cfg.divergence_margin,
+            cfg.saturation_time,
+            cfg.nis_bound,
+            cfg.nis_time,
         )
-        self.compliant = False  # the compliant reaction is active (SUSPENDED only)
-        self._pending_collision: tuple[int, float | None] | None = None  # (k_d, onset time)
-        self.last_k: int | None = None
-        self.last_tip: np.ndarray | None = None
         self.commands = 0
         self.saturated_commands = 0
         self.collisions_ignored = 0
+        self.resets = 0
+        self._init_state()
+
+    def _init_state(self) -> None:
+        """The per-run state: tracking from the trajectory's start, empty history, safety disarmed."""
+        self.history = EstimateHistory(self.model)  # v_hat(k|k) and f(k) by sample index (hold point)
+        self.safety = SafetyMonitor(self._limits, self.dt)
+        self.compliant = False  # the compliant reaction is active (SUSPENDED only)
+        self.recovering = False
+        self._pending_collision: tuple[int, float | None] | None = None  # (k_d, onset time)
+        self.last_k: int | None = None
+        self.last_tip: np.ndarray | None = None
         self.last_message = ""
+
+    def reset(self) -> None:
+        """Start the run again (driver restart): TRACKING on the original reference from t = 0.
+
+        Everything that depends on time is cleared: the suspension and its hold point, the
+        estimate history, a pending collision, the safety monitor (a latched stop too: the
+        restarted driver is a new run). The designs are kept (no re-computation); the
+        counters ``commands``, ``saturated_commands``, ``collisions_ignored`` keep counting
+        and ``safety_stops`` keeps the stops of earlier runs.
+        """
+        stops = self.safety.stops
+        self.supervisor = SuspendSupervisor(
+            self._trajectory,
+            self.kin,
+            self.cfg.resume_from,
+            self.cfg.min_replan_time,
+            brake_time=self.cfg.suspend_brake_time,
+        )
+        self._init_state()
+        self.safety.stops = stops
+        self.resets += 1
 
     # -- reference -----------------------------------------------------------------
     @property

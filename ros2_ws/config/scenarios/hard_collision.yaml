@@ -15,5 +15,5 @@ seed: 0                # plant noise seed
 initial_state: {theta1: 0.60, theta2: -0.72}   # rad, section 6.1
 trajectory: {D: 0.5, move_time: 2.0}           # m, s (eq. 56)
 collision: {link: 1, position: 0.15, time: 1.0, impulse: 1.0}   # -, m, s, N*s (eq. 5)
-detector: {method: paper, threshold: 1.0e-7}    # eq. (36)
+detector: {method: paper, paper_threshold: 1.0e-7}    # eq. (36)
 noise: {process: true, observation: true}       # W = 1e-5 I, V = 1e-8 I

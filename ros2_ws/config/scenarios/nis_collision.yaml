@@ -10,7 +10,7 @@ seed: 0
 initial_state: {theta1: 0.60, theta2: -0.72}
 trajectory: {D: 0.5, move_time: 2.0}
 collision: {link: 1, position: 0.15, time: 1.0, impulse: 0.1}  # N*s: a 10x weaker hit than paper_collision, which the paper detector misses
-detector: {method: nis, threshold: null, false_alarm_probability: 2.777777777777778e-07}
+detector: {method: nis, nis_threshold: null, false_alarm_probability: 2.777777777777778e-07}
 noise: {process: true, observation: true}
 # ukf: process noise on the rate states as the plant's (a consistent filter: the chi-square threshold means
 # what it says; measured on 12 random hits of ~4 % deflection on either link: all detected at the first

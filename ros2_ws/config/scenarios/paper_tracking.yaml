@@ -9,5 +9,5 @@ seed: 0
 initial_state: {theta1: 0.60, theta2: -0.72}
 trajectory: {D: 0.5, move_time: 2.0}
 collision: null
-detector: {method: paper, threshold: 1.0e-7}
+detector: {method: paper, paper_threshold: 1.0e-7}
 noise: {process: true, observation: true}

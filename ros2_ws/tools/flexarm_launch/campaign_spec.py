@@ -246,8 +246,7 @@ def _scenario_for(c: dict[str, Any], base_raw: dict[str, Any], seed: int, collis
     if c["duration"] is not None:
         sc["duration"] = c["duration"]
     det = dict(sc.get("detector") or {})
-    if c["detector"] != det.get("method", "paper"):
-        det = {"method": c["detector"], "threshold": 1e-7 if c["detector"] == "paper" else None}
+    det["method"] = c["detector"]  # the thresholds are per method: switching keeps each its own
     sc["detector"] = det
     params = copy.deepcopy(sc.get("parameters") or {})
     for node, over in c["parameters"].items():

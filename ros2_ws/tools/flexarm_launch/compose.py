@@ -4,7 +4,10 @@
 
 Usage: ``python -m flexarm_launch.compose plant,ukf,smc --ros-args --params-file F -r __ns:=/flexarm``.
 The node objects are the same classes the separate executables run; only the
-process boundary goes away (no DDS hop between processes, one executor).
+process boundary goes away (no DDS hop between processes, one executor). A node that refuses
+a parameter (its ParameterError / ConfigError names the key) ends the process with exit code 2
+and that message, not a traceback (``flexarm launch`` checks the parameters before it starts
+anything anyway, :mod:`flexarm_launch.preflight`).
 """
 
 from __future__ import annotations
@@ -39,7 +42,13 @@ def main(argv: list[str] | None = None) -> int:
         print("usage: python -m flexarm_launch.compose plant,ukf,smc [--ros-args ...]", file=sys.stderr)
         return 2
     names = [n for n in argv[0].split(",") if n]
-    return run_nodes([factory(n) for n in names], args=argv[1:])
+    try:
+        return run_nodes([factory(n) for n in names], args=argv[1:])
+    except ValueError as exc:  # ParameterError / ConfigError of a node: the message names the key
+        if getattr(exc, "key", None) is None:
+            raise
+        print(f"compose: bad parameter: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -3,21 +3,37 @@
 """``flexarm launch``: start plant, ukf, smc and the recorder, run a scenario, summarise.
 
 There is no ``ros2 launch`` on PyPI, so this is the project's own launcher. It
-1. validates the scenario (nothing starts if it is invalid),
+1. validates the scenario and every node's parameters (:mod:`flexarm_launch.preflight`: an
+   unknown or ill-typed key is exit 2 naming it; nothing starts if anything is invalid),
 2. writes one ROS parameter file for all nodes and starts each node as a process
    (or, with ``--compose``, plant, ukf and smc in one process on one executor),
-3. waits until every publisher/subscriber pair of the contract is matched, then
-   calls ``plant/start`` (simulated time starts only then),
+3. waits until every publisher/subscriber pair of the contract is matched and, with
+   ``--record``, until the recorder's own subscriptions have matched the publisher of every
+   topic of the graph (its ``--status-file``), then calls ``plant/start`` (simulated time
+   starts only then, so the bag holds every sample from k = 0),
 4. shows progress (simulated time / duration), stops everything cleanly at the
-   end or on Ctrl-C (SIGINT, then SIGTERM, then SIGKILL, by pid),
+   end or on SIGINT / SIGTERM (the nodes in order, then the recorder, which closes the bag:
+   SIGINT, then SIGTERM, then SIGKILL, by pid; a second signal shortens every wait to 1 s).
+   Children get SIGINT from the kernel when the launcher dies, even by SIGKILL
+   (:mod:`flexarm_launch.processes`), so none outlives it and the recorder still closes its bag
+   (``flexarm info --recover BAG`` rebuilds ``metadata.yaml`` from the MCAP file if not),
 5. prints a summary (detection time and delay against the ground-truth impact, tracking RMS, the
    hold error against the true impact point and against the controller's hold point, the model's
-   range figures with warnings, the controller's modes and any safety stop, the bag's path).
+   range figures with warnings, the controller's modes and any safety stop, the bag's path,
+   and what the recording lost: messages each publisher sent that are not in the bag, per
+   topic, from the publishers' sequence numbers, also in the bag's ``custom_data``
+   ``flexarm.messages_lost`` and ``summary.json`` ``recording``).
+
+``--overwrite`` replaces only a directory that is a flexarm bag (``metadata.yaml`` of a rosbag2
+bag and/or ``.mcap`` files the recorder wrote, with nothing but the files a run puts there); it
+refuses ``.`` or any directory holding the current one, the home directory, ``/``, and any other
+non-empty directory.
 
 Exit codes: 0 done; 2 invalid scenario or bad option (nothing started); 3 a node died; 4 the
 graph did not match or the plant did not start; 5 a node exited non-zero at shutdown; 6 the
 plant stopped the run at its range check (the state left the model's range: the reason is
-printed and written to ``summary.json`` as ``stopped_by_range_check``); 130 interrupted.
+printed and written to ``summary.json`` as ``stopped_by_range_check``); 130 interrupted by
+SIGINT, 143 by SIGTERM (128 + the signal).
 """
 
 from __future__ import annotations
@@ -26,6 +42,7 @@ import argparse
 import json
 import os
 import shutil
+import signal
 import sys
 import tempfile
 import time
@@ -35,6 +52,7 @@ from typing import Any
 import yaml
 from flexarm_sim.plant_config import EXIT_OUT_OF_RANGE
 
+from flexarm_launch.preflight import PreflightError, check_parameters
 from flexarm_launch.processes import ProcessGroup
 from flexarm_launch.report_lines import summary_lines
 from flexarm_launch.scenario import Scenario, ScenarioError, load, truth_parameters
@@ -97,12 +115,12 @@ def node_parameters(sc: Scenario, *, autostart: bool, min_subscribers: int) -> d
         "initial_theta1": float(d["initial_state"]["theta1"]),
         "initial_theta2": float(d["initial_state"]["theta2"]),
     }
-    if det["method"] == "paper":
-        ukf["paper_threshold"] = float(det["threshold"])
-    elif det["threshold"] is not None:
-        ukf["nis_threshold"] = float(det["threshold"])
+    ukf["paper_threshold"] = float(det["paper_threshold"])
+    if det["nis_threshold"] is not None:
+        ukf["nis_threshold"] = float(det["nis_threshold"])
     smc: dict[str, Any] = {
         "modes": int(d["modes"]),
+        "dt": float(d["dt"]),  # the scenario's sample period reaches all three nodes
         "trajectory_D": float(d["trajectory"]["D"]),
         "move_time": float(d["trajectory"]["move_time"]),
         "initial_theta1": float(d["initial_state"]["theta1"]),
@@ -187,14 +205,17 @@ class GraphMonitor:
         import rclpy
         from rclpy.node import Node
         from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rclpy.signals import SignalHandlerOptions
 
         from flexarm_msgs.msg import CollisionEvent
 
-        rclpy.init(args=[])
+        # the launcher handles SIGINT/SIGTERM itself (Python handlers, run between spin_once calls)
+        rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
         self.rclpy = rclpy
         self.ns = namespace.rstrip("/")
         self.node = Node("flexarm_launcher", namespace=self.ns or "/")
-        self.sim_time = 0.0
+        self.sim_time = 0.0  # time of the newest sample since the first one (the driver's clock origin t0)
+        self.t0: float | None = None  # stamp of the first sample seen (s, the driver's clock)
         self.last_data_wall = None
         self.collisions: list[Any] = []
         qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -221,7 +242,10 @@ class GraphMonitor:
         self.node.create_subscription(CollisionEvent, "collision", self.collisions.append, DATA_QOS)
 
     def _time(self, stamp: Any) -> None:
-        self.sim_time = stamp.sec + stamp.nanosec * 1e-9
+        t = stamp.sec + stamp.nanosec * 1e-9
+        if self.t0 is None:
+            self.t0 = t  # a driver's clock need not start at 0 (docs/design.md, "Driver clock")
+        self.sim_time = t - self.t0
         self.last_data_wall = time.monotonic()
 
     def topic(self, name: str) -> str:
@@ -328,18 +352,170 @@ def _needs(record: bool, sim: bool) -> dict[str, tuple[int, int]]:
         "potentiometer": (1 if sim else 0, 1 + r),
         "state_estimate": (1, 1 + r),
         "torque_command": (1, (1 if sim else 0) + r),
-        "collision": (1, 1 + r),
+        "collision": (1, 2 + r),  # smc and the launcher itself
+        "collision_isolation": (1, r),
         "reference": (1, r),
         "controller_status": (1, r),
     }
     if sim:
         needs["ground_truth"] = (1, r)
-        needs["/clock"] = (1, r)
+        needs["/clock"] = (1, 1 + r)  # the launcher's progress subscription
     return needs
 
 
+#: Files a run puts in a bag directory (besides ``*.mcap``): what ``--overwrite`` may delete.
+BAG_FILES = ("metadata.yaml", "metadata.yaml.tmp", "summary.json")
+BAG_SUFFIXES = (".mcap", ".mcap.truncated")
+
+
+def _mcap_written_by_recorder(path: Path) -> bool:
+    """True if ``path`` is an MCAP file whose header names the flexarm bag writer."""
+    from flexarm_tools.bagwriter import LIBRARY
+    from mcap.records import Header
+    from mcap.stream_reader import StreamReader
+
+    try:
+        with open(path, "rb") as f:
+            for rec in StreamReader(f).records:
+                return isinstance(rec, Header) and rec.library == LIBRARY
+    except Exception:  # noqa: BLE001 (not an MCAP file, or empty)
+        return False
+    return False
+
+
+def bag_problem(path: Path) -> str | None:
+    """Why the existing directory ``path`` is not a flexarm bag (None: it is one)."""
+    if not path.is_dir():
+        return "is not a directory"
+    entries = sorted(path.iterdir())
+    if not entries:
+        return None  # empty: nothing to lose
+    is_bag = False
+    for e in entries:
+        if e.name == "metadata.yaml":
+            try:
+                doc = yaml.safe_load(e.read_text(encoding="utf-8"))
+            except (OSError, yaml.YAMLError, UnicodeDecodeError):
+                return "has a metadata.yaml that is not a rosbag2 bag's"
+            if not (isinstance(doc, dict) and "rosbag2_bagfile_information" in doc):
+                return "has a metadata.yaml that is not a rosbag2 bag's"
+            is_bag = True
+        elif e.name.endswith(BAG_SUFFIXES) and e.is_file():
+            if not _mcap_written_by_recorder(e):
+                if e.name.endswith(".mcap"):
+                    return f"holds {e.name}, not written by the flexarm recorder"
+            else:
+                is_bag = True
+        elif e.name == "plots" and e.is_dir() and all(x.suffix == ".png" for x in e.iterdir()):
+            continue
+        elif e.name in BAG_FILES and e.is_file():
+            continue
+        else:
+            return f"holds {e.name!r}, which a flexarm bag does not"
+    return None if is_bag else "is not a flexarm bag (no metadata.yaml, no recorder .mcap)"
+
+
+def check_record_dir(record_dir: Path, overwrite: bool) -> str | None:
+    """Error text if ``--record record_dir`` (with/without ``--overwrite``) must be refused, else None."""
+    try:
+        target = record_dir.resolve()
+    except OSError as exc:
+        return f"--record {record_dir}: {exc}"
+    protected = {Path("/").resolve(), Path.home().resolve(), Path.cwd().resolve()}
+    if target in protected or any(p.is_relative_to(target) for p in protected if p != Path("/")):
+        return f"--record {record_dir}: refusing to record into (or replace) {target}"
+    if not record_dir.exists() and not record_dir.is_symlink():
+        return None
+    if not overwrite:
+        if record_dir.is_dir() and not any(record_dir.iterdir()):
+            return None
+        return f"{record_dir} exists (use --overwrite or another --record DIR)"
+    if record_dir.is_symlink():
+        return f"--overwrite: {record_dir} is a symbolic link; refusing to replace it"
+    why = bag_problem(record_dir)
+    if why is not None:
+        return f"--overwrite: refusing to delete {record_dir}: it {why}"
+    return None
+
+
+def _log_dir_problem(log_dir: Path) -> str | None:
+    """Why the launcher's old ``NAME.logs`` directory must not be deleted (None: only node logs)."""
+    if not log_dir.exists():
+        return None
+    if not log_dir.is_dir() or log_dir.is_symlink():
+        return f"{log_dir} exists and is not a log directory of flexarm launch"
+    bad = [e.name for e in log_dir.iterdir() if not (e.is_file() and e.suffix == ".log")]
+    return f"{log_dir} holds {bad[0]!r}, not a node log; refusing to delete it" if bad else None
+
+
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM reached the launcher (raised from its signal handler, like KeyboardInterrupt)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+class _SignalState:
+    """The launcher's SIGINT/SIGTERM handler: first signal stops the run, a second hurries the stop."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self.stopping = False
+        self.group: ProcessGroup | None = None
+        self._old: dict[int, Any] = {}
+
+    def install(self) -> None:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._old[sig] = signal.signal(sig, self._handle)
+
+    def restore(self) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+    def _handle(self, signum: int, _frame: Any) -> None:
+        if self.signum is None:
+            self.signum = signum
+            if not self.stopping:
+                self.stopping = True
+                raise Interrupted(signum)
+            return
+        if self.group is not None:
+            self.group.hurry()
+            os.write(2, b"\nflexarm launch: second signal: stopping the nodes now\n")
+
+    @property
+    def exit_code(self) -> int | None:
+        return None if self.signum is None else 128 + int(self.signum)
+
+
+def _recorder_status(path: Path) -> dict[str, Any] | None:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
+def _recorder_unmatched(status: dict[str, Any] | None, topics: list[str]) -> list[str]:
+    """Topics whose publisher the recorder's subscription has not matched yet."""
+    matched = (status or {}).get("matched", {})
+    return [t for t in topics if int(matched.get(t, 0)) < 1]
+
+
 def run(args: argparse.Namespace) -> int:
-    """Run ``flexarm launch``; return the exit code."""
+    """Run ``flexarm launch``; return the exit code (SIGINT/SIGTERM: 130/143 after a clean stop)."""
+    sig = _SignalState()
+    sig.install()
+    try:
+        return _run(args, sig)
+    except Interrupted as exc:  # before any process started
+        print(f"\nflexarm launch: {exc}, nothing started", file=sys.stderr)
+        return 128 + exc.signum
+    finally:
+        sig.restore()
+
+
+def _run(args: argparse.Namespace, sig: _SignalState) -> int:
     path = resolve_scenario(args.scenario)
     try:
         sc = load(path, args.set or [])
@@ -351,38 +527,50 @@ def run(args: argparse.Namespace) -> int:
         print(f"flexarm launch: invalid scenario: {exc}", file=sys.stderr)
         return 2
     record_dir = Path(args.record) if args.record else None
-    if record_dir is not None and record_dir.exists():
-        if not args.overwrite:
-            print(
-                f"flexarm launch: {record_dir} exists (use --overwrite or another --record DIR)",
-                file=sys.stderr,
-            )
-            return 2
-        shutil.rmtree(record_dir)
+    min_subs = 1 + (1 if record_dir else 0)
+    params = node_parameters(sc, autostart=False, min_subscribers=min_subs)
     sim = not args.no_sim
+    try:  # every node's parameters, as the nodes check them, before anything starts
+        checked = check_parameters(
+            {k: v for k, v in params.items() if sim or k != "plant"},
+            sc.data["parameters"].get("recorder", {}),
+        )
+    except PreflightError as exc:
+        print(f"flexarm launch: invalid parameter: {exc}", file=sys.stderr)
+        return 2
+    recorder_options: list[str] = checked["recorder"]
+    log_dir_problem = None
+    if record_dir is not None:
+        problem = check_record_dir(record_dir, args.overwrite)
+        log_dir_problem = _log_dir_problem(record_dir.parent / f"{record_dir.name}.logs")
+        if problem or log_dir_problem:
+            print(f"flexarm launch: {problem or log_dir_problem}", file=sys.stderr)
+            return 2
+        if record_dir.exists():
+            shutil.rmtree(record_dir)
     work = Path(tempfile.mkdtemp(prefix="flexarm-launch-"))
     log_dir = (record_dir.parent / f"{record_dir.name}.logs") if record_dir else work / "logs"
     if log_dir.exists():
         shutil.rmtree(log_dir)
-    min_subs = 1 + (1 if record_dir else 0)
-    params = node_parameters(sc, autostart=False, min_subscribers=min_subs)
     params_file = write_params_file(params, work / "params.yaml")
+    status_file = work / "recorder_status.json"
     if record_dir is not None:
         record_dir.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(params_file, record_dir.parent / f"{record_dir.name}.params.yaml")
     env = dict(os.environ)
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
     ns = args.namespace
     ros_args = ["--ros-args", "--params-file", str(params_file), "-r", f"__ns:={ns}"]
     group = ProcessGroup(env, log_dir)
+    sig.group = group
     mon: GraphMonitor | None = None
     print(
         f"flexarm launch: {sc['name']} ({sc.source}), {sc['mode']}, {sc['duration']} s, "
         f"{'separate processes' if not args.compose else 'composed'}{'' if sim else ', no simulator'}",
         file=sys.stderr,
     )
+    stop_order = ["composed", "plant", "smc", "ukf", "recorder"]
     try:
         try:
             if record_dir is not None:
@@ -396,6 +584,9 @@ def run(args: argparse.Namespace) -> int:
                         str(record_dir),
                         "--namespace",
                         ns,
+                        "--status-file",
+                        str(status_file),
+                        *recorder_options,
                     ],
                 )
             if args.compose:
@@ -410,16 +601,27 @@ def run(args: argparse.Namespace) -> int:
             print(f"flexarm launch: {exc}", file=sys.stderr)
             return 2
         mon = GraphMonitor(ns, "/clock" if sim else "strain")
-        # 1. wait until all pairs are matched
+        # 1. wait until all pairs are matched (and the recorder has matched every publisher)
         needs = _needs(record_dir is not None, sim)
+        rec_topics = [mon.topic(t) for t, (npub, _) in needs.items() if npub >= 1]
+
+        def missing_now() -> list[str]:
+            out = mon.unmatched(needs)
+            if record_dir is not None:
+                out += [
+                    f"{t} (not yet matched by the recorder)"
+                    for t in _recorder_unmatched(_recorder_status(status_file), rec_topics)
+                ]
+            return out
+
         end = time.monotonic() + args.match_timeout
-        missing = mon.unmatched(needs)
+        missing = missing_now()
         while missing and time.monotonic() < end:
             dead = group.dead()
             if dead:
                 return _died(dead[0])
             mon.spin(0.1)
-            missing = mon.unmatched(needs)
+            missing = missing_now()
         if missing:
             print(
                 f"flexarm launch: graph not matched after {args.match_timeout} s: " + "; ".join(missing),
@@ -475,6 +677,7 @@ def run(args: argparse.Namespace) -> int:
         wall = time.monotonic() - t_wall0
         mon.spin(0.5)  # the last messages reach the recorder
         progress.update(mon.sim_time, final=True)
+        sig.stopping = True  # from here a signal no longer aborts: the stop below is the clean one
         codes = group.stop_all(order=["composed", "smc", "ukf", "plant", "recorder"])
         if range_stop is not None:
             codes.pop(plant.name, None)  # its code 4 is the range stop, reported below
@@ -485,14 +688,24 @@ def run(args: argparse.Namespace) -> int:
         if range_stop is not None:
             print(f"flexarm launch: run stopped by the plant's range check: {range_stop}", file=sys.stderr)
             rc = EXIT_RANGE_STOP
-        _summary(sc, record_dir, mon, wall, args, stopped_by_range_check=range_stop)
+        recording = _recording_report(record_dir, _recorder_status(status_file)) if record_dir else None
+        _summary(sc, record_dir, mon, wall, args, stopped_by_range_check=range_stop, recording=recording)
+        if sig.exit_code is not None:
+            return sig.exit_code
         return rc
-    except KeyboardInterrupt:
-        print("\nflexarm launch: interrupted, stopping nodes", file=sys.stderr)
-        group.stop_all(order=["composed", "plant", "smc", "ukf", "recorder"])
-        return 130
+    except Interrupted as exc:
+        sig.stopping = True
+        print(f"\nflexarm launch: {exc}, stopping nodes", file=sys.stderr)
+        group.stop_all(order=stop_order)
+        if record_dir is not None:
+            rep = _recording_report(record_dir, _recorder_status(status_file))
+            if rep is not None:
+                print(_recording_line(rep), file=sys.stderr)
+            print(f"bag: {record_dir}", file=sys.stderr)
+        return 128 + exc.signum
     finally:
-        group.stop_all(order=["composed", "plant", "smc", "ukf", "recorder"])
+        sig.stopping = True
+        group.stop_all(order=stop_order)
         if mon is not None:
             mon.close()
         if (
@@ -501,8 +714,54 @@ def run(args: argparse.Namespace) -> int:
             and any(c.poll() not in (0, None) for c in group.children)
         ):
             print(f"flexarm launch: node logs kept in {log_dir}", file=sys.stderr)
+            shutil.rmtree(work / "params.yaml", ignore_errors=True)
         else:
             shutil.rmtree(work, ignore_errors=True)
+
+
+def _recording_report(record_dir: Path | None, status: dict[str, Any] | None) -> dict[str, Any] | None:
+    """What the recorder received and lost per topic (its final status), with the publishers' counters.
+
+    ``lost`` counts, per topic, the messages each publisher sent up to its last received one that
+    are not in the bag (publication sequence numbers). The counters the nodes put in their
+    messages check the tail: ``StateEstimate.samples_processed`` and
+    ``ControllerStatus.commands_sent`` of the last message recorded.
+    """
+    if record_dir is None or not status or not status.get("final"):
+        return None
+    rep: dict[str, Any] = {
+        "received": status.get("received", {}),
+        "lost": {t: n for t, n in (status.get("lost") or {}).items()},
+        "total_lost": int(sum((status.get("lost") or {}).values())),
+    }
+    try:
+        from flexarm_tools import bag
+
+        counters: dict[str, int] = {}
+        for topic, field_name in (
+            ("state_estimate", "samples_processed"),
+            ("controller_status", "commands_sent"),
+        ):
+            full = [t for t in rep["received"] if t.endswith("/" + topic)]
+            if not full:
+                continue
+            last = None
+            for _m, msg in bag.read_decoded(record_dir, full):
+                last = msg
+            if last is not None:
+                counters[f"{topic}.{field_name}"] = int(getattr(last, field_name))
+        rep["publisher_counters"] = counters
+    except Exception as exc:  # noqa: BLE001 (the report is informative; the bag is there)
+        rep["publisher_counters_error"] = f"{type(exc).__name__}: {exc}"
+    return rep
+
+
+def _recording_line(rep: dict[str, Any]) -> str:
+    total = sum(int(n) for n in rep["received"].values())
+    if rep["total_lost"] == 0:
+        return f"recording: {total} messages, none lost (every publisher's sequence complete)"
+    lost = ", ".join(f"{t} {n}" for t, n in sorted(rep["lost"].items()) if n)
+    return f"recording: {total} messages, LOST {rep['total_lost']}: {lost}"
 
 
 #: Exit code of the plant node when its range check stopped the run (one definition, in the plant's config).
@@ -558,6 +817,7 @@ def _summary(
     args: argparse.Namespace,
     *,
     stopped_by_range_check: str | None = None,
+    recording: dict[str, Any] | None = None,
 ) -> None:
     lines = [
         f"simulated {mon.sim_time:.3f} s in {wall:.2f} s wall (real-time factor {mon.sim_time / wall:.2f})"
@@ -572,6 +832,8 @@ def _summary(
             summary = summarize(record_dir)
             if stopped_by_range_check is not None:
                 summary["stopped_by_range_check"] = stopped_by_range_check
+            if recording is not None:
+                summary["recording"] = recording
             (record_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
         except Exception as exc:  # the run itself succeeded; say why the summary is missing
             lines.append(f"(no summary: {type(exc).__name__}: {exc})")
@@ -582,6 +844,8 @@ def _summary(
         scheduled_impact_s=None if col is None else float(col["time"]),
         mode=sc["mode"],
     )
+    if recording is not None:
+        lines.append(_recording_line(recording))
     if record_dir is not None:
         lines.append(f"bag: {record_dir}")
     else:

@@ -1,17 +1,68 @@
 # Copyright 2026 flexarm developers
 # SPDX-License-Identifier: Apache-2.0
-"""Child-process management for the launcher: start, watch, stop by pid, always clean up."""
+"""Child-process management for the launcher: start, watch, stop by pid, always clean up.
+
+Children run in their own sessions (a Ctrl-C on the terminal reaches the launcher only; it
+stops them in order) and die with the launcher: each child asks the kernel for a parent-death
+signal (``prctl(PR_SET_PDEATHSIG)``, set between fork and exec) and, because the launcher may
+have died before that call, checks that its parent is still the launcher right after it (else
+it signals itself). The signal is SIGINT (:data:`PARENT_DEATH_SIGNAL`): what rclpy's own
+handler turns into a clean shutdown of the nodes, and what the recorder answers by finishing
+its bag (``metadata.yaml`` included), so even a SIGKILL of the launcher leaves a complete bag.
+
+:meth:`ProcessGroup.hurry` (the launcher's second Ctrl-C) shortens every wait of a stop in
+progress: the next signal goes out at once and SIGKILL follows after ``HURRY_TIMEOUT_S``.
+"""
 
 from __future__ import annotations
 
+import ctypes
 import os
 import signal
 import subprocess
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from flexarm_tools.shm import held_segments, remove_orphan_segments
+
+#: Signal a child receives when the launcher dies (also by SIGKILL).
+PARENT_DEATH_SIGNAL = signal.SIGINT
+PR_SET_PDEATHSIG = 1
+#: After :meth:`ProcessGroup.hurry`: seconds per signal before the next (SIGKILL last).
+HURRY_TIMEOUT_S = 1.0
+
+
+def _load_prctl() -> Callable[..., int] | None:
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)  # the process's own symbols (libc): no ldconfig run
+        fn = libc.prctl
+    except (OSError, AttributeError):
+        return None
+    fn.argtypes = [ctypes.c_int, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong]
+    fn.restype = ctypes.c_int
+    return fn
+
+
+#: libc's prctl, resolved once in the launcher (the child only calls it: no library loading
+#: between fork and exec).
+_PRCTL = _load_prctl()
+
+
+def die_with_parent(parent_pid: int, sig: int = PARENT_DEATH_SIGNAL) -> Callable[[], None]:
+    """Return a ``preexec_fn``: the child gets ``sig`` when ``parent_pid`` dies (race handled)."""
+    prctl = _PRCTL
+
+    def _preexec() -> None:
+        if prctl is not None:
+            prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0)
+        # the parent may have died between fork and prctl: then nobody would ever signal us
+        if os.getppid() != parent_pid:
+            os.kill(os.getpid(), int(sig))
+            os._exit(128 + int(sig))
+
+    return _preexec
 
 
 @dataclass
@@ -49,6 +100,24 @@ class ProcessGroup:
         self.env = env
         self.log_dir = log_dir
         self.children: list[Child] = []
+        self._hurry_at: float | None = None
+
+    def hurry(self) -> None:
+        """Shorten the waits of a stop in progress (a second Ctrl-C): SIGKILL within a few seconds."""
+        if self._hurry_at is None:
+            self._hurry_at = time.monotonic()
+
+    def _wait(self, proc: subprocess.Popen, timeout_s: float) -> bool:
+        """Wait until ``proc`` exits (True) or ``timeout_s`` passed (HURRY_TIMEOUT_S once hurried)."""
+        start = time.monotonic()
+        while proc.poll() is None:
+            end = start + timeout_s
+            if self._hurry_at is not None:
+                end = min(end, max(start, self._hurry_at) + HURRY_TIMEOUT_S)
+            if time.monotonic() >= end:
+                return False
+            time.sleep(0.01)
+        return True
 
     def start(self, name: str, argv: list[str]) -> Child:
         """Start ``argv`` with stdout+stderr to ``log_dir/name.log``."""
@@ -62,6 +131,7 @@ class ProcessGroup:
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
             start_new_session=True,  # Ctrl-C reaches the launcher only; it stops the children in order
+            preexec_fn=die_with_parent(os.getpid()),  # prctl only (module docstring)
         )
         self.children.append(child)
         return child
@@ -83,9 +153,7 @@ class ProcessGroup:
                 os.kill(child.proc.pid, sig)
             except ProcessLookupError:
                 break
-            try:
-                child.proc.wait(timeout=timeout_s if sig != signal.SIGKILL else 10.0)
-            except subprocess.TimeoutExpired:
+            if not self._wait(child.proc, timeout_s if sig != signal.SIGKILL else 10.0):
                 continue
             if sig == signal.SIGKILL:
                 remove_orphan_segments(segments)

@@ -114,24 +114,14 @@ class OfflineRun:
 
 
 def build_graph(sc: Scenario) -> tuple[Any, Any, Any, Any]:
-    """(plant core, estimator, controller, plant config) of a scenario, as the three nodes build them."""
-    from flexarm_controller.core import config as ccfg
-    from flexarm_controller.core.controller import TipController
-    from flexarm_estimator.core import config as ecfg
-    from flexarm_sim.plant_config import ARM_PREFIX, build_plant, check_config
+    """(plant core, estimator, controller, plant config) of a scenario, as the three nodes build them.
 
-    from flexarm_launch.launch import node_parameters
+    Every parameter is checked first, as ``flexarm launch`` checks it (``preflight``): a bad key
+    raises ``PreflightError`` naming ``parameters.<node>.<key>``.
+    """
+    from flexarm_launch.preflight import build_cores
 
-    params = node_parameters(sc, autostart=True, min_subscribers=1)
-    plant_values = {k: v for k, v in params["plant"].items() if not k.startswith(ARM_PREFIX)}
-    arm = {k[len(ARM_PREFIX) :]: v for k, v in params["plant"].items() if k.startswith(ARM_PREFIX)}
-    plant_cfg = check_config(plant_values, arm)
-    core = build_plant(plant_cfg)
-    settings = ecfg.parse_settings({**ecfg.load_defaults(), **params["ukf"]})
-    estimator = ecfg.build_estimator(settings)
-    cfg = ccfg.validate({**ccfg.load_defaults(), **params["smc"]})
-    ctrl = TipController(ccfg.build_model(cfg), cfg)
-    return core, estimator, ctrl, plant_cfg
+    return build_cores(sc)
 
 
 def run_scenario(sc: Scenario, progress: Any = None) -> OfflineRun:
@@ -272,8 +262,14 @@ def run(args: argparse.Namespace) -> int:
     except ScenarioError as exc:
         print(f"flexarm run: invalid scenario: {exc}", file=sys.stderr)
         return 2
+    from flexarm_launch.preflight import PreflightError
+
     print(f"flexarm run: {sc['name']} ({sc.source}), lockstep, {sc['duration']} s, offline", file=sys.stderr)
-    res = run_scenario(sc)
+    try:
+        res = run_scenario(sc)
+    except PreflightError as exc:
+        print(f"flexarm run: invalid parameter: {exc}", file=sys.stderr)
+        return 2
     summary = summarize(res.run_data())
     sim_s = (len(res.t_ns) - 1) * float(sc["dt"])
     rtf = sim_s / res.wall_s

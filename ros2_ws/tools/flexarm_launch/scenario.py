@@ -39,7 +39,13 @@ DEFAULTS: dict[str, Any] = {
     "obstacle": None,
     "reaction": "suspend",
     "truth": None,
-    "detector": {"method": "paper", "threshold": 1.0e-7, "false_alarm_probability": 1.0 / 3.6e6},
+    # per-method thresholds: switching ``method`` never inherits the other detector's threshold
+    "detector": {
+        "method": "paper",
+        "paper_threshold": 1.0e-7,
+        "nis_threshold": None,
+        "false_alarm_probability": 1.0 / 3.6e6,
+    },
     "noise": {"process": True, "observation": True},
     "parameters": {"plant": {}, "ukf": {}, "smc": {}, "recorder": {}},
     "parameter_files": [],
@@ -123,6 +129,11 @@ def _merge(base: dict[str, Any], over: dict[str, Any], path: str = "") -> dict[s
     for key, value in over.items():
         dotted = f"{path}{key}"
         if key not in base:
+            if dotted == "detector.threshold":
+                raise ScenarioError(
+                    "detector.threshold: replaced by detector.paper_threshold (epsilon of eq. 36) and "
+                    "detector.nis_threshold (null: from false_alarm_probability), one per method"
+                )
             raise ScenarioError(f"{dotted}: unknown key (allowed: {', '.join(sorted(base))})")
         if key == "collision":
             if value is None:
@@ -319,10 +330,9 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     det = d["detector"]
     if det["method"] not in METHODS:
         raise ScenarioError(f"detector.method: must be one of {', '.join(METHODS)}, got {det['method']!r}")
-    if det["threshold"] is not None:
-        _num(d, "detector.threshold", det["threshold"], positive=True)
-    elif det["method"] == "paper":
-        raise ScenarioError("detector.threshold: the paper detector needs epsilon (e.g. 1.0e-7)")
+    _num(d, "detector.paper_threshold", det["paper_threshold"], positive=True)
+    if det["nis_threshold"] is not None:
+        _num(d, "detector.nis_threshold", det["nis_threshold"], positive=True)
     p_fa = _num(d, "detector.false_alarm_probability", det["false_alarm_probability"], positive=True)
     if p_fa >= 1.0:
         raise ScenarioError(f"detector.false_alarm_probability: must be < 1, got {p_fa}")

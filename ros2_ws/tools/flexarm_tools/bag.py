@@ -2,11 +2,12 @@
 # SPDX-License-Identifier: Apache-2.0
 """Read flexarm bags (rosbag2 MCAP directories or bare ``.mcap`` files), also truncated ones.
 
-The reader scans the MCAP records sequentially, so it needs neither the summary nor
-``metadata.yaml``: a bag whose recorder was killed (or is still recording) reads up to
-its last complete message. Uncompressed chunks (what :mod:`flexarm_tools.bagwriter`
-writes) are parsed record by record, so even the messages of a truncated last chunk
-are recovered; compressed chunks (zstd/lz4, from other writers) are read when complete.
+The reader goes through the MCAP records sequentially with the ``mcap`` library's own
+``StreamReader``, so it needs neither the summary nor ``metadata.yaml``: a bag whose
+recorder was killed (or is still recording) reads up to its last complete message.
+Uncompressed chunks (what :mod:`flexarm_tools.bagwriter` writes) are parsed record by
+record, so even the messages of a truncated last chunk are recovered; compressed chunks
+(zstd/lz4, from other writers) are read when complete.
 
 API::
 
@@ -22,35 +23,32 @@ needs no ROS installation (messages are rosbags dataclasses; numeric arrays are 
 
 from __future__ import annotations
 
-import mmap
+import io
 import os
 import shutil
 import struct
-import zlib
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
+from mcap.exceptions import EndOfFile, McapError
+from mcap.records import Channel as McapChannel
+from mcap.records import Chunk, Footer, Header
+from mcap.records import Message as McapMessage
+from mcap.records import Metadata as McapMetadata
+from mcap.records import Schema as McapSchema
+from mcap.stream_reader import CRCValidationError, StreamReader, UnsupportedCompressionError, breakup_chunk
 
 from .bagwriter import BagWriter, TopicInfo, bag_metadata, parse_qos_yaml, write_metadata_file
 
 MAGIC = b"\x89MCAP0\r\n"
 
-OP_HEADER = 0x01
-OP_FOOTER = 0x02
-OP_SCHEMA = 0x03
-OP_CHANNEL = 0x04
-OP_MESSAGE = 0x05
 OP_CHUNK = 0x06
-OP_METADATA = 0x0C
-OP_DATA_END = 0x0F
 
-_U16 = struct.Struct("<H")
 _U32 = struct.Struct("<I")
 _U64 = struct.Struct("<Q")
-_MSG_HDR = struct.Struct("<HIQQ")
 _CHUNK_HDR = struct.Struct("<QQQI")
 
 
@@ -160,104 +158,41 @@ def load_metadata(path: str | os.PathLike[str]) -> dict[str, Any] | None:
     return info if isinstance(info, dict) else None
 
 
-def _string(buf: memoryview, pos: int) -> tuple[str, int]:
-    (n,) = _U32.unpack_from(buf, pos)
-    pos += 4
-    if pos + n > len(buf):
-        raise ValueError("string past end of record")
-    return bytes(buf[pos : pos + n]).decode("utf-8"), pos + n
+class _Collector:
+    """Collects the records the ``mcap`` stream reader yields into a :class:`Scan`."""
 
-
-def _string_map(buf: memoryview, pos: int) -> tuple[dict[str, str], int]:
-    (n,) = _U32.unpack_from(buf, pos)
-    pos += 4
-    end = pos + n
-    out: dict[str, str] = {}
-    while pos < end:
-        k, pos = _string(buf, pos)
-        v, pos = _string(buf, pos)
-        out[k] = v
-    return out, end
-
-
-def _decompress(data: bytes, compression: str, size: int) -> bytes:
-    if compression == "":
-        return data
-    if compression == "zstd":
-        import zstandard
-
-        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
-    if compression == "lz4":
-        import lz4.frame
-
-        return lz4.frame.decompress(data)
-    raise BagError(f"unsupported chunk compression {compression!r}")
-
-
-class _Scanner:
     def __init__(self, scan: Scan, topics: set[str] | None, keep_data: bool) -> None:
         self.scan = scan
         self.topics = topics
         self.keep_data = keep_data
 
-    def records(self, buf: memoryview, pos: int, in_chunk: bool) -> tuple[int, bool]:
-        """Handle the records of ``buf`` from ``pos``; returns (end of last whole record, footer seen)."""
-        n = len(buf)
-        while pos < n:
-            if pos + 9 > n:
-                return pos, False
-            op = buf[pos]
-            (length,) = _U64.unpack_from(buf, pos + 1)
-            start = pos + 9
-            end = start + length
-            if end > n:
-                if op == OP_CHUNK and not in_chunk:
-                    self.partial_chunk(buf[start:n])
-                return pos, False
-            body = buf[start:end]
-            try:
-                done = self.record(op, body, in_chunk)
-            except (ValueError, struct.error, BagError) as exc:
-                self.scan.problems.append(f"bad record 0x{op:02x} at {pos}: {exc}")
-                return pos, False
-            pos = end
-            if done:
-                return pos, True
-        return pos, False
-
-    def record(self, op: int, body: memoryview, in_chunk: bool) -> bool:
+    def record(self, rec: Any) -> bool:
+        """Take one record; True at the footer."""
         s = self.scan
-        if op == OP_MESSAGE:
-            self.message(body)
-        elif op == OP_SCHEMA:
-            (sid,) = _U16.unpack_from(body, 0)
-            name, p = _string(body, 2)
-            enc, p = _string(body, p)
-            (dlen,) = _U32.unpack_from(body, p)
-            data = bytes(body[p + 4 : p + 4 + dlen]).decode("utf-8", errors="replace")
-            s.schemas.setdefault(sid, Schema(sid, name, enc, data))
-        elif op == OP_CHANNEL:
-            cid, sid = struct.unpack_from("<HH", body, 0)
-            topic, p = _string(body, 4)
-            enc, p = _string(body, p)
-            meta, p = _string_map(body, p)
-            s.channels.setdefault(cid, Channel(cid, sid, topic, enc, meta))
-        elif op == OP_CHUNK and not in_chunk:
-            self.chunk(body)
-        elif op == OP_HEADER:
-            s.profile, p = _string(body, 0)
-            s.library, _ = _string(body, p)
-        elif op == OP_METADATA:
-            name, p = _string(body, 0)
-            meta, _ = _string_map(body, p)
-            s.metadata[name] = meta
-        elif op == OP_FOOTER:
+        if isinstance(rec, McapMessage):
+            self.message(rec)
+        elif isinstance(rec, McapSchema):
+            s.schemas.setdefault(
+                rec.id,
+                Schema(rec.id, rec.name, rec.encoding, bytes(rec.data).decode("utf-8", errors="replace")),
+            )
+        elif isinstance(rec, McapChannel):
+            s.channels.setdefault(
+                rec.id, Channel(rec.id, rec.schema_id, rec.topic, rec.message_encoding, dict(rec.metadata))
+            )
+        elif isinstance(rec, Chunk):
+            self.chunk(rec)
+        elif isinstance(rec, Header):
+            s.profile, s.library = rec.profile, rec.library
+        elif isinstance(rec, McapMetadata):
+            s.metadata[rec.name] = dict(rec.metadata)
+        elif isinstance(rec, Footer):
             return True
         return False
 
-    def message(self, body: memoryview) -> None:
-        cid, seq, log_time, pub_time = _MSG_HDR.unpack_from(body, 0)
+    def message(self, m: Any) -> None:
         s = self.scan
+        cid, log_time = m.channel_id, m.log_time
         s.counts[cid] = s.counts.get(cid, 0) + 1
         s.start_ns = log_time if s.start_ns is None else min(s.start_ns, log_time)
         s.end_ns = log_time if s.end_ns is None else max(s.end_ns, log_time)
@@ -268,58 +203,99 @@ class _Scanner:
         if self.topics is not None and topic not in self.topics:
             return
         s.messages.append(
-            RawMessage(topic, s.msgtype(cid), log_time, pub_time, seq, bytes(body[_MSG_HDR.size :]), cid)
+            RawMessage(topic, s.msgtype(cid), log_time, m.publish_time, m.sequence, bytes(m.data), cid)
         )
 
-    def _chunk_header(self, body: memoryview) -> tuple[int, int, str, int, int]:
-        _st, _et, usize, crc = _CHUNK_HDR.unpack_from(body, 0)
-        comp, p = _string(body, _CHUNK_HDR.size)
-        (dlen,) = _U64.unpack_from(body, p)
-        return usize, crc, comp, dlen, p + 8
-
-    def chunk(self, body: memoryview) -> None:
-        usize, crc, comp, dlen, p = self._chunk_header(body)
-        data = _decompress(bytes(body[p : p + dlen]), comp, usize)
-        if crc and zlib.crc32(data) != crc:
-            self.scan.problems.append("chunk CRC mismatch (chunk read anyway)")
-        self.records(memoryview(data), 0, True)
-
-    def partial_chunk(self, body: memoryview) -> None:
-        """Salvage the whole records of a truncated, uncompressed chunk."""
+    def chunk(self, chunk: Any) -> None:
+        """The records of a whole chunk (``mcap.stream_reader.breakup_chunk``), CRC checked."""
         try:
-            _usize, _crc, comp, dlen, p = self._chunk_header(body)
-        except (ValueError, struct.error):
+            records = breakup_chunk(chunk, validate_crc=True)
+        except CRCValidationError:
+            self.scan.problems.append("chunk CRC mismatch (chunk read anyway)")
+            records = breakup_chunk(chunk, validate_crc=False)
+        except UnsupportedCompressionError as exc:
+            raise BagError(f"unsupported chunk compression {chunk.compression!r}") from exc
+        for rec in records:
+            self.record(rec)
+
+    def partial_chunk(self, body: bytes) -> None:
+        """Salvage the whole records of a truncated, uncompressed chunk (its record stream, cut)."""
+        try:
+            _st, _et, _usize, _crc = _CHUNK_HDR.unpack_from(body, 0)
+            (n,) = _U32.unpack_from(body, _CHUNK_HDR.size)
+            p = _CHUNK_HDR.size + 4
+            comp = body[p : p + n].decode("utf-8")
+            p += n
+            (dlen,) = _U64.unpack_from(body, p)
+            p += 8
+        except (ValueError, struct.error, UnicodeDecodeError):
             return
         if comp != "":
             self.scan.problems.append(f"truncated {comp} chunk dropped")
             return
         before = self.scan.message_count
-        self.records(body[p : min(len(body), p + dlen)], 0, True)
+        reader = StreamReader(io.BytesIO(body[p : p + dlen]), skip_magic=True)
+        try:
+            for rec in reader.records:
+                self.record(rec)
+        except (EndOfFile, McapError, ValueError, struct.error):
+            pass  # the cut: every record before it is taken
         self.scan.partial_chunk_messages += self.scan.message_count - before
 
 
 def scan(
     path: str | os.PathLike[str], topics: Iterable[str] | None = None, *, keep_data: bool = True
 ) -> Scan:
-    """Scan a bag's MCAP file sequentially (tolerates truncation); messages in file order."""
+    """Scan a bag's MCAP file sequentially (tolerates truncation); messages in file order.
+
+    The records are read by the ``mcap`` library's own ``StreamReader`` (chunks as records, their
+    contents by ``breakup_chunk``), which stops at the cut of a truncated file; the whole
+    records of a truncated uncompressed last chunk are salvaged with a stream reader over what
+    is left of it.
+    """
     f = mcap_file(path)
     size = f.stat().st_size
     result = Scan(path=f, size=size)
     if size < len(MAGIC):
         result.truncated = True
         return result
-    with open(f, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
-        buf = memoryview(mm)
+    col = _Collector(result, set(topics) if topics is not None else None, keep_data)
+    with open(f, "rb") as fh:
+        if fh.read(len(MAGIC)) != MAGIC:
+            raise BagError(f"{f} is not an MCAP file")
+        fh.seek(0)
+        reader = StreamReader(fh, emit_chunks=True, validate_crcs=False, record_size_limit=size)
+        end = len(MAGIC)
+        footer = False
         try:
-            if bytes(buf[:8]) != MAGIC:
-                raise BagError(f"{f} is not an MCAP file")
-            sc = _Scanner(result, set(topics) if topics is not None else None, keep_data)
-            end, footer = sc.records(buf, 8, False)
-            result.readable_bytes = end
-            result.complete = footer and bytes(buf[end : end + 8]) == MAGIC and end + 8 == size
-            result.truncated = not result.complete
-        finally:
-            buf.release()
+            for rec in reader.records:
+                if isinstance(rec, Footer):
+                    footer = True
+                    col.record(rec)
+                    continue  # the reader reads the closing magic next
+                col.record(rec)
+                end = fh.tell()
+        except EndOfFile:
+            footer = False
+        except BagError:
+            raise
+        except (McapError, ValueError, struct.error) as exc:
+            result.problems.append(f"bad record at {end}: {type(exc).__name__}: {exc}")
+            footer = False
+        else:
+            footer = footer and fh.tell() == size
+        if footer:
+            end = size - len(MAGIC)
+        else:
+            fh.seek(end)
+            rest = fh.read()
+            if len(rest) >= 9 and rest[0] == OP_CHUNK:
+                (length,) = _U64.unpack_from(rest, 1)
+                if 9 + length > len(rest):
+                    col.partial_chunk(rest[9:])
+    result.readable_bytes = end
+    result.complete = footer
+    result.truncated = not footer
     return result
 
 

@@ -12,7 +12,7 @@ indexes) and the footer.
 
 Crash safety: chunks are small (``chunk_size`` bytes of messages, default 32 KiB) and every
 finished chunk is flushed to the OS at once (also after ``flush_interval`` seconds with
-fewer bytes), so a killed writer loses at most the chunk in progress; chunks are not
+fewer bytes; the recorder uses 0.01 s), so a killed writer loses at most the chunk in progress; chunks are not
 compressed, so :func:`flexarm_tools.bag.recover` can even salvage whole messages from a
 truncated last chunk. ``metadata.yaml`` is written only on close (atomically);
 ``recover`` regenerates it for a bag whose writer was killed.
@@ -321,9 +321,9 @@ class BagWriter:
         self._pending = 0
         self._last_flush = time.monotonic()
 
-    def maybe_flush(self) -> None:
-        """Flush if the last flush is older than ``flush_interval`` (call from a timer)."""
-        if self._pending and time.monotonic() - self._last_flush >= self.flush_interval:
+    def maybe_flush(self, slack: float = 0.0) -> None:
+        """Flush if the last flush is older than ``flush_interval`` - ``slack`` s (call from a timer)."""
+        if self._pending and time.monotonic() - self._last_flush >= self.flush_interval - slack:
             self.flush()
 
     def metadata(self) -> dict[str, Any]:

@@ -13,7 +13,6 @@ that type's ``.msg`` text: the format rosbag2 writes and Foxglove, ``mcap_ros2``
 from __future__ import annotations
 
 import json
-import re
 import struct
 from collections.abc import Callable
 from functools import lru_cache
@@ -40,8 +39,6 @@ PRIMITIVES = frozenset(
         "wstring",
     }
 )
-
-_FIELD_RE = re.compile(r"^\s*([A-Za-z_][\w/]*)(?:<=\d+)?(\[[^\]]*\])?\s+([A-Za-z_]\w*)\s*(=)?")
 
 
 class DefinitionError(LookupError):
@@ -86,29 +83,24 @@ def ament_msg_source(msgtype: str) -> str:
 def field_types(text: str, pkg: str) -> list[str]:
     """Return the field types of a ``.msg`` text in order (``pkg/msg/Type`` for complex types).
 
-    Constants (``type NAME=value``) are skipped; primitive types are returned as written
-    (``float64``); ``Header`` alone means ``std_msgs/msg/Header``; an unqualified complex
-    type is in the same package ``pkg``.
+    Parsed by ``rosbags.typesys.get_types_from_msg`` (the ``.msg`` grammar of ROS 2).
+    Constants (``type NAME=value``) are skipped; primitive types are returned by name
+    (``float64``; array and bound suffixes dropped); ``Header`` alone means
+    ``std_msgs/msg/Header``; an unqualified complex type is in the same package ``pkg``.
     """
+    from rosbags.typesys import TypesysError, get_types_from_msg
+    from rosbags.typesys.base import Nodetype
+
+    try:
+        types = get_types_from_msg(text, f"{pkg}/msg/_Parsed")
+    except TypesysError as exc:
+        raise DefinitionError(f"cannot parse message definition of package {pkg}: {exc}") from exc
     out: list[str] = []
-    for raw in text.splitlines():
-        line = raw.split("#", 1)[0]
-        if not line.strip():
-            continue
-        m = _FIELD_RE.match(line)
-        if not m:
-            raise DefinitionError(f"cannot parse message field line {raw!r}")
-        typ, _array, _name, const = m.groups()
-        if const:
-            continue
-        if typ in PRIMITIVES:
-            out.append(typ)
-        elif typ == "Header":
-            out.append("std_msgs/msg/Header")
-        elif "/" in typ:
-            out.append(normalize_type(typ))
-        else:
-            out.append(f"{pkg}/msg/{typ}")
+    for _consts, fields in types.values():
+        for _name, (kind, desc) in fields:
+            if kind in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+                kind, desc = desc[0]
+            out.append(str(desc[0]) if kind == Nodetype.BASE else normalize_type(str(desc)))
     return out
 
 

@@ -6,7 +6,7 @@ Usage::
 
     python -m flexarm_tools.recorder --out DIR [--namespace /flexarm] [--topics T ...]
         [--chunk-size BYTES] [--flush-interval S] [--log-time stamp|receive] [--depth N]
-        [--duration S] [--ready-file PATH] [--poll-interval S] [--ros-args ...]
+        [--duration S] [--ready-file PATH] [--status-file PATH] [--poll-interval S] [--ros-args ...]
 
 Subscriptions are raw (``raw=True``): messages are never deserialized. They are created
 at start, before any publisher exists, for every topic of the contract of
@@ -21,8 +21,11 @@ the receive time (system clock, ns). ``--log-time receive`` uses the receive tim
 (what ``ros2 bag record`` does). Messages of types without a stamp use the receive time.
 
 Readiness: after the subscriptions exist the node logs ``recording N topics: ...`` and
-writes ``--ready-file`` (JSON: pid, bag, topics). A launcher may also wait until
-``count_subscribers(topic)`` is >= 1 for the topics it cares about.
+writes ``--ready-file`` (JSON: pid, bag, topics). ``--status-file`` (JSON, replaced
+atomically) says, from the recorder's own subscriptions, how many publishers each topic has
+*matched* (``matched``), and is rewritten whenever that changes: ``flexarm launch`` starts the
+plant only once every topic of the graph has its publisher matched there (a recording complete
+from k = 0). At the end it also holds the counts (``received``) and losses (``lost``).
 
 Ending: SIGINT or SIGTERM (or ``--duration`` seconds) finishes the bag: the recorder
 keeps taking the messages still in flight until none came for 0.2 s (2 s at most; a
@@ -30,14 +33,23 @@ second signal stops at once), then writes the last chunk, the ``rosbag2`` metada
 record, summary, footer and ``metadata.yaml``, and exits 0. After SIGKILL the bag
 holds every flushed chunk; ``flexarm_tools.bag.recover(DIR)`` rewrites it complete.
 
-QoS: reliable, transient local, keep last ``--depth`` (1000) for every topic (the
-contract's DATA_QOS; the plant publishes ``/clock`` with it too; transient local also
-delivers the samples a publisher sent just before the match). A topic on which a
+QoS: reliable, transient local, keep all (``--depth 0``, the default; ``--depth N``: keep
+last N) for every topic: the subscription never drops a sample it has not taken (the writer's
+own history, DATA_QOS keep last 1000, bounds what a reader that falls behind can still get;
+transient local also delivers the samples a publisher sent just before the match). A topic on which a
 publisher offers only best effort or only volatile durability is subscribed again with
 that (the graph is checked every 0.25 s; what it sent before is lost). Messages
 missing between the first and the last received of a publisher (gaps in the publication
 sequence numbers) are counted, logged and written to the bag's ``custom_data``
-(``flexarm.sequence_gaps``).
+(``flexarm.sequence_gaps``). ``flexarm.messages_lost`` (JSON ``{topic: n}``, always written)
+also counts what a publisher sent before the first message received (a writer's sequence
+numbers start at 1): every message lost between a publisher's start and its last received one.
+
+Flush policy (what a SIGKILL of the recorder can lose): the chunk in progress is closed and
+handed to the OS (``write``, no fsync; a killed process loses nothing the OS holds) after
+``--chunk-size`` bytes or ``--flush-interval`` (default 0.01 s, i.e. after every poll that
+took messages), so a kill loses at most the messages of one poll interval (10 ms) plus those
+not yet taken from DDS: about 2 x 10 ms of traffic (0.7 % of a realtime run's messages at 1 kHz).
 
 Executor: the subscriptions are polled: a timer (every ``--poll-interval`` s, default
 10 ms) takes every waiting message (``take_message``), and the subscriptions sit in a
@@ -83,11 +95,12 @@ class RecorderConfig:
     namespace: str = DEFAULT_NAMESPACE
     topics: dict[str, str | None] = field(default_factory=dict)
     chunk_size: int = 32 * 1024
-    flush_interval: float = 0.5
+    flush_interval: float = 0.01
     log_time: str = "stamp"
-    depth: int = 1000
+    depth: int = 0
     duration: float | None = None
     ready_file: Path | None = None
+    status_file: Path | None = None
     poll_interval: float = 0.01
     handle_signals: bool = True
 
@@ -141,11 +154,16 @@ def parse_args(argv: Sequence[str] | None = None) -> tuple[RecorderConfig, list[
     p.add_argument("--namespace", default=DEFAULT_NAMESPACE, help="graph namespace (default /flexarm)")
     p.add_argument("--topics", nargs="+", default=None, help="topics to record (default: the whole contract)")
     p.add_argument("--chunk-size", type=int, default=32 * 1024, help="bytes per MCAP chunk (default 32768)")
-    p.add_argument("--flush-interval", type=float, default=0.5, help="flush a partial chunk after S seconds")
+    p.add_argument(
+        "--flush-interval", type=float, default=0.01, help="flush a partial chunk after S seconds (0.01)"
+    )
     p.add_argument("--log-time", choices=("stamp", "receive"), default="stamp", help="what log_time is")
-    p.add_argument("--depth", type=int, default=1000, help="subscription queue depth (default 1000)")
+    p.add_argument("--depth", type=int, default=0, help="subscription queue depth (default 0: keep all)")
     p.add_argument("--duration", type=float, default=None, help="stop after S seconds (wall clock)")
     p.add_argument("--ready-file", type=Path, default=None, help="write this JSON file once subscribed")
+    p.add_argument(
+        "--status-file", type=Path, default=None, help="JSON file: matched publishers per topic, final counts"
+    )
     p.add_argument("--poll-interval", type=float, default=0.01, help="s between takes (default 0.01)")
     a = p.parse_args(own)
     cfg = RecorderConfig(
@@ -158,6 +176,7 @@ def parse_args(argv: Sequence[str] | None = None) -> tuple[RecorderConfig, list[
         depth=a.depth,
         duration=a.duration,
         ready_file=a.ready_file,
+        status_file=a.status_file,
         poll_interval=a.poll_interval,
     )
     return cfg, ros
@@ -209,6 +228,8 @@ def make_recorder_node(cfg: RecorderConfig, context: Any = None) -> Any:
             self._stop_requested: float | None = None
             self._last_message = time.monotonic()
             self._last_graph_check = 0.0
+            self._matched: dict[str, int] = {}
+            self._all_matched = False
             for topic, typ in cfg.topics.items():
                 if typ is None:
                     self._pending[topic] = None
@@ -245,8 +266,8 @@ def make_recorder_node(cfg: RecorderConfig, context: Any = None) -> Any:
             self._best_effort[topic] = best_effort
             self._volatile[topic] = volatile
             qos = QoSProfile(
-                history=HistoryPolicy.KEEP_LAST,
-                depth=cfg.depth,
+                history=HistoryPolicy.KEEP_LAST if cfg.depth > 0 else HistoryPolicy.KEEP_ALL,
+                depth=cfg.depth if cfg.depth > 0 else 1000,
                 reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
                 durability=DurabilityPolicy.VOLATILE if volatile else DurabilityPolicy.TRANSIENT_LOCAL,
             )
@@ -263,10 +284,46 @@ def make_recorder_node(cfg: RecorderConfig, context: Any = None) -> Any:
                 if now - self._last_message >= STOP_QUIET_S or now - self._stop_requested >= STOP_GRACE_S:
                     self._shutdown()
                     return
-            self.writer.maybe_flush()
+            self.writer.maybe_flush(slack=cfg.poll_interval / 2)  # at the latest one poll after a message
             if now - self._last_graph_check >= GRAPH_CHECK_S:
                 self._last_graph_check = now
                 self._check_graph()
+                self._check_matched()
+            elif not self._all_matched and cfg.status_file is not None:
+                self._check_matched()
+
+        def _check_matched(self) -> None:
+            """Publishers matched by each subscription; rewrite the status file when that changed."""
+            matched = {}
+            for topic, sub in self._subs.items():
+                try:
+                    matched[topic] = int(sub.get_publisher_count())
+                except Exception:  # noqa: BLE001 (context shut down)
+                    return
+            self._all_matched = all(matched.values())
+            if matched != self._matched:
+                self._matched = matched
+                self.write_status()
+
+        def write_status(self, final: bool = False) -> None:
+            """Write ``--status-file`` (atomically): matched publishers; at the end counts and losses."""
+            if cfg.status_file is None:
+                return
+            doc: dict[str, Any] = {"pid": os.getpid(), "bag": str(cfg.out), "matched": self._matched}
+            if final:
+                doc.update(
+                    final=True,
+                    received={t: i.message_count for t, i in sorted(self.writer.topics.items())},
+                    lost=self.messages_lost(),
+                    sequence_gaps=self.sequence_gaps(),
+                    chunks=self.writer.chunks_flushed,
+                )
+            tmp = cfg.status_file.with_name(cfg.status_file.name + ".tmp")
+            try:
+                tmp.write_text(json.dumps(doc, sort_keys=True), encoding="utf-8")
+                os.replace(tmp, cfg.status_file)
+            except OSError as exc:
+                print(f"[flexarm_recorder] cannot write {cfg.status_file}: {exc}", file=sys.stderr)
 
         def _drain(self, topic: str, sub: Any) -> None:
             for _ in range(DRAIN_MAX):
@@ -330,6 +387,17 @@ def make_recorder_node(cfg: RecorderConfig, context: Any = None) -> Any:
                     gaps[topic] = gaps.get(topic, 0) + missing
             return gaps
 
+        def messages_lost(self) -> dict[str, int]:
+            """Per topic: messages each publisher sent up to its last received one that are not in the bag.
+
+            A writer's sequence numbers start at 1, so this counts a lost beginning too (a topic
+            with nothing lost is listed with 0).
+            """
+            lost: dict[str, int] = dict.fromkeys(self._subs, 0)
+            for (topic, _gid), (_first, last, count) in self._seq.items():
+                lost[topic] = lost.get(topic, 0) + max(0, last - count)
+            return lost
+
         def _add_topic(self, topic: str) -> None:
             try:
                 qos = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
@@ -368,12 +436,20 @@ def make_recorder_node(cfg: RecorderConfig, context: Any = None) -> Any:
                 if topic not in self.writer.topics:
                     self.writer.add_topic(topic, self._types[topic], offered_qos_profiles=[])
             gaps = self.sequence_gaps()
+            lost = self.messages_lost()
+            self.writer.custom_data["flexarm.messages_lost"] = json.dumps(lost, sort_keys=True)
+            if any(lost.values()):
+                print(
+                    f"[flexarm_recorder] WARNING: messages lost: { {t: n for t, n in lost.items() if n} }",
+                    file=sys.stderr,
+                )
             if gaps:
                 self.writer.custom_data["flexarm.sequence_gaps"] = json.dumps(gaps, sort_keys=True)
                 print(
                     f"[flexarm_recorder] WARNING: messages missing (sequence gaps): {gaps}", file=sys.stderr
                 )
             self.writer.close()
+            self.write_status(final=True)
             counts = ", ".join(f"{t}={i.message_count}" for t, i in sorted(self.writer.topics.items()))
             print(
                 f"[flexarm_recorder] wrote {cfg.out}: {self.writer.message_count} messages ({counts})",

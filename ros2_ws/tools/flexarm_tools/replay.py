@@ -7,7 +7,7 @@ Usage::
     python -m flexarm_tools.replay BAG [--topics strain potentiometer | all] [--rate R]
         [--clock] [--namespace NS] [--bag-namespace NS] [--wait-for-subscribers N]
         [--wait-timeout S] [--settle S] [--lockstep TOPIC] [--lockstep-timeout S]
-        [--ros-args ...]
+        [--time-offset S] [--ros-args ...]
 
 Publishers: reliable, transient local (the contract's DATA_QOS), keep last 1000.
 Messages go out as the recorded serialized CDR (``Publisher.publish(bytes)``), never
@@ -31,6 +31,14 @@ For the hardware-swap run use ``--lockstep torque_command``: it paces ukf *and* 
 (with ``state_estimate`` the smc is not paced and drops estimates when it falls behind).
 At the end it waits until the reliable publishers' data are acknowledged (5 s at most)
 and exits 0.
+
+``--time-offset S`` shifts every stamp by S seconds (may be negative): the header stamp
+of every message whose type starts with a ``std_msgs/Header``, the ``/clock`` time
+(replayed or ``--clock``) and the stamps ``--lockstep`` waits for, so a recorded run
+plays like a driver whose clock started elsewhere (docs/design.md, "Driver clock").
+The CDR bytes are patched in place (sec, nanosec after the encapsulation header), never
+re-serialized. A shifted stamp outside [0, 2**31) s is refused before anything is
+published (exit 1).
 """
 
 from __future__ import annotations
@@ -124,6 +132,33 @@ def release_times(groups: Sequence[Group], rate: float) -> list[float]:
     return [(g.log_time - t0) / 1e9 / rate for g in groups]
 
 
+def offset_ns(seconds: float) -> int:
+    """``--time-offset`` in integer nanoseconds (rounded)."""
+    return int(round(float(seconds) * 1e9))
+
+
+def shift_stamp(data: bytes | memoryview, shift_ns: int) -> bytes:
+    """Return CDR ``data`` with its leading ``builtin_interfaces/Time`` moved by ``shift_ns``.
+
+    For types whose first field is a ``std_msgs/Header`` or a ``builtin_interfaces/Time``
+    (``msgdefs.stamp_kind``). Raises ``ValueError`` if the result is negative, not below
+    2**31 s, or the bytes hold no valid stamp.
+    """
+    import struct
+
+    t = msgdefs.cdr_stamp_ns(data)
+    if t is None:
+        raise ValueError("no valid leading stamp")
+    t += int(shift_ns)
+    sec, nsec = divmod(t, 1_000_000_000)
+    if t < 0 or sec >= 2**31:
+        raise ValueError(f"shifted stamp {t * 1e-9:.9f} s is outside [0, 2**31) s")
+    out = bytearray(data)
+    little = bool(out[1] & 0x01)
+    struct.pack_into("<iI" if little else ">iI", out, 4, sec, nsec)
+    return bytes(out)
+
+
 def clock_cdr(t_ns: int) -> bytes:
     """Serialized little-endian CDR of a ``rosgraph_msgs/Clock`` at ``t_ns``."""
     import struct
@@ -154,6 +189,13 @@ def parse_args(argv: Sequence[str]) -> tuple[argparse.Namespace, list[str]]:
     p.add_argument(
         "--lockstep-timeout", type=float, default=30.0, help="s to wait for each echo (default 30)"
     )
+    p.add_argument(
+        "--time-offset",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="shift every stamp (headers, /clock) by S seconds (default 0)",
+    )
     return p.parse_args(own), ros
 
 
@@ -176,9 +218,32 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAG
     wanted = set(topics)
     msgs = sorted((m for m in scan.messages if m.topic in wanted), key=lambda m: m.log_time)
+    shift = offset_ns(a.time_offset)
+    if shift:
+        try:
+            msgs = shift_messages(msgs, types, shift)
+        except ValueError as exc:
+            print(f"flexarm replay: --time-offset {a.time_offset:g}: {exc}", file=sys.stderr)
+            return EXIT_BAG
     groups = group_by_time(msgs)
     out_ns = a.namespace
     return _replay(a, ros_args, {t: (remap(t, bag_ns, out_ns), types[t]) for t in topics}, groups, bag_ns)
+
+
+def shift_messages(
+    msgs: Sequence[bag.RawMessage], types: dict[str, str], shift_ns: int
+) -> list[bag.RawMessage]:
+    """Messages with stamps and log times moved by ``shift_ns`` (stamped types; others: log time only)."""
+    import dataclasses
+
+    stamped = {t: msgdefs.stamp_kind(typ) is not None for t, typ in types.items()}
+    out = []
+    for m in msgs:
+        data = shift_stamp(m.data, shift_ns) if stamped.get(m.topic) else m.data
+        if m.log_time + shift_ns < 0:
+            raise ValueError(f"shifted log time {(m.log_time + shift_ns) * 1e-9:.9f} s is negative")
+        out.append(dataclasses.replace(m, data=data, log_time=m.log_time + shift_ns))
+    return out
 
 
 def _message_class(msgtype: str) -> Any:
