@@ -60,6 +60,7 @@ from flexarm_controller.core.controller import TipController
 from flexarm_controller.core.supervisor import Mode
 from flexarm_msgs.msg import CollisionEvent, ControllerStatus, StateEstimate, TorqueCommand
 from flexarm_msgs.srv import SetSuspend
+from flexarm_sim import exit_codes
 
 NAN_POINT = (math.nan, math.nan)
 
@@ -393,7 +394,7 @@ def main(args: Sequence[str] | None = None) -> int:
         return run_node(SmcNode, args=args)
     except ConfigError as exc:
         print(f"smc: bad parameter: {exc}", file=sys.stderr)
-        return 2
+        return exit_codes.BAD_PARAMETER
 
 
 if __name__ == "__main__":

@@ -49,6 +49,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from flexarm_msgs.msg import CollisionEvent, StateEstimate, Strain, TorqueCommand
+from flexarm_sim import exit_codes
 
 from .core.assembler import SampleAssembler
 from .core.config import ParameterError, build_estimator, load_defaults, parse_settings
@@ -309,7 +310,7 @@ def main(args: list[str] | None = None) -> int:
         return run_node(UkfNode, args=args)
     except ParameterError as exc:
         print(f"ukf: {exc}", file=sys.stderr)
-        return 2
+        return exit_codes.BAD_PARAMETER
 
 
 if __name__ == "__main__":

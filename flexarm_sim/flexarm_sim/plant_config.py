@@ -17,17 +17,20 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from flexarm_sim import exit_codes
 from flexarm_sim.core.beam_range import DEFLECTION_LIMIT, BeamRange
 from flexarm_sim.core.contact import Obstacle
+from flexarm_sim.core.factory import build_model
 from flexarm_sim.core.model import FlexArmModel
-from flexarm_sim.core.params import ArmParams, ParameterError, load_params
+from flexarm_sim.core.params import ArmParams, ParameterError
 from flexarm_sim.core.simulation import PROCESS_NOISE_STATES, ContactForce, Impulse, Plant
 
-EXIT_OK = 0
-EXIT_SIMULATION_ERROR = 1
-EXIT_BAD_PARAMETER = 2
-EXIT_COMMAND_TIMEOUT = 3
-EXIT_OUT_OF_RANGE = 4
+# the plant's exit codes (flexarm_sim.exit_codes names every executable's)
+EXIT_OK = exit_codes.OK
+EXIT_SIMULATION_ERROR = exit_codes.FAILURE
+EXIT_BAD_PARAMETER = exit_codes.BAD_PARAMETER
+EXIT_COMMAND_TIMEOUT = exit_codes.PLANT_COMMAND_TIMEOUT
+EXIT_OUT_OF_RANGE = exit_codes.PLANT_OUT_OF_RANGE
 MODES = ("lockstep", "realtime")
 
 #: Defaults of the obstacle's contact law (stiffness, damping), as the core's Obstacle has them.
@@ -73,12 +76,8 @@ _ARM_KEYS_SET_ELSEWHERE = {"dt": "dt", "n_modes": "modes"}
 ARM_PREFIX = "arm."
 
 
-class ConfigError(ValueError):
+class ConfigError(ParameterError):
     """A plant parameter is invalid; ``key`` names it and the message starts with it."""
-
-    def __init__(self, key: str, message: str) -> None:
-        super().__init__(f"{key}: {message}")
-        self.key = key
 
 
 @dataclass(frozen=True)
@@ -285,10 +284,8 @@ class PlantCore:
 
 def build_plant(cfg: PlantConfig, warmup: bool = True) -> PlantCore:
     """Build the plant core of the node's configuration; ConfigError names the parameter at fault."""
-    overrides = dict(cfg.arm_overrides)
-    overrides.update(dt=cfg.dt, n_modes=cfg.modes)
-    try:
-        params = load_params(cfg.params_file or None, overrides=overrides)
+    try:  # the one model factory of flexarm_sim (the ukf's and smc's come from it too)
+        model = build_model(cfg.params_file, dt=cfg.dt, n_modes=cfg.modes, overrides=cfg.arm_overrides)
     except ParameterError as exc:
         key = getattr(exc, "key", "")
         if key in ("dt", "n_modes"):
@@ -296,7 +293,7 @@ def build_plant(cfg: PlantConfig, warmup: bool = True) -> PlantCore:
         if key == "file":
             raise ConfigError("params_file", f"{str(exc).split(': ', 1)[-1]}") from None
         raise ConfigError(f"{ARM_PREFIX}{key}", str(exc).split(": ", 1)[-1]) from None
-    model = FlexArmModel(params, n_modes=cfg.modes)
+    params = model.params
     # Compile (or load from cache) the core's fast kernels now, not in the first sample.
     compiled = bool(model.warmup()) if warmup else False
     obstacles = ()

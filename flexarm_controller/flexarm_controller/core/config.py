@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from flexarm_sim.core.params import flatten_parameters
+from flexarm_sim.core.params import ParameterError, flatten_parameters
 
 from .design import LINEARIZATIONS
 from .reaction import REACTIONS
@@ -22,12 +22,13 @@ TRAJECTORY_KINDS = ("line", "point", "waypoints")
 SUSPEND_LAWS = ("lqr", "smc")
 
 
-class ConfigError(ValueError):
-    """A controller parameter is missing or invalid; ``key`` names it."""
+class ConfigError(ParameterError):
+    """A controller parameter is missing or invalid; ``key`` names it (flexarm_sim's ParameterError)."""
 
     def __init__(self, key: str, message: str) -> None:
-        super().__init__(f"parameter '{key}': {message}")
+        ValueError.__init__(self, f"parameter '{key}': {message}")
         self.key = key
+        self.message = message
 
 
 def default_config_path() -> Path:
@@ -329,14 +330,10 @@ def load_config(
 
 def build_model(cfg: ControllerConfig) -> Any:
     """The flexarm_sim model the design uses (same parameters and modes as the estimator)."""
-    from flexarm_sim.core.model import FlexArmModel
-    from flexarm_sim.core.params import ParameterError, load_params
+    from flexarm_sim.core.factory import build_model as build_arm_model
 
-    try:
-        kwargs: dict[str, Any] = {"overrides": {"dt": cfg.dt}}  # the scenario's Δt, as plant and ukf get it
-        if cfg.arm_params_file:
-            kwargs["path"] = cfg.arm_params_file
-        params = load_params(**kwargs)
+    try:  # the scenario's Δt and N, as plant and ukf get them
+        return build_arm_model(cfg.arm_params_file, dt=cfg.dt, n_modes=cfg.n_modes)
     except ParameterError as exc:
-        raise ConfigError("arm_params_file", str(exc)) from exc
-    return FlexArmModel(params, n_modes=cfg.n_modes)
+        key = {"dt": "dt", "n_modes": "modes"}.get(exc.key, "arm_params_file")
+        raise ConfigError(key, str(exc)) from exc

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+from flexarm_sim.core.params import ParameterError as _FlexarmParameterError
 from flexarm_sim.core.params import flatten_parameters
 from flexarm_sim.core.simulation import PROCESS_NOISE_STATES
 
@@ -31,12 +32,13 @@ P0_KEYS = ("modal_velocity", "modal_displacement", "joint_rate", "joint_angle")
 EVENT_COV_KEYS = ("modal_velocity", "joint_rate")
 
 
-class ParameterError(ValueError):
-    """A bad ``ukf`` parameter; ``key`` names it."""
+class ParameterError(_FlexarmParameterError):
+    """A bad ``ukf`` parameter; ``key`` names it (flexarm_sim's ParameterError)."""
 
     def __init__(self, key: str, message: str) -> None:
-        super().__init__(f"parameter '{key}': {message}")
+        ValueError.__init__(self, f"parameter '{key}': {message}")
         self.key = key
+        self.message = message
 
 
 def config_path() -> Path:
@@ -258,19 +260,13 @@ def initial_state(s: UkfSettings) -> np.ndarray:
 
 def build_model(s: UkfSettings) -> Any:
     """The collision-free model of flexarm_sim (eq. 14) with the node's N and Δt."""
-    from flexarm_sim.core.model import FlexArmModel
-    from flexarm_sim.core.params import ParameterError as ArmParameterError
-    from flexarm_sim.core.params import load_params
+    from flexarm_sim.core.factory import build_model as build_arm_model
 
     try:
-        kwargs: dict[str, Any] = {"overrides": {"dt": s.dt, "n_modes": s.modes}}
-        if s.arm_params_file:
-            kwargs["path"] = s.arm_params_file
-        params = load_params(**kwargs)
-    except ArmParameterError as exc:
+        return build_arm_model(s.arm_params_file, dt=s.dt, n_modes=s.modes)
+    except _FlexarmParameterError as exc:
         key = {"dt": "dt", "n_modes": "modes"}.get(exc.key, "arm_params_file")
         raise ParameterError(key, str(exc)) from exc
-    return FlexArmModel(params, n_modes=s.modes)
 
 
 def process_noise_covariance(s: UkfSettings, model: Any) -> np.ndarray:

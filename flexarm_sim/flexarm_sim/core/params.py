@@ -25,11 +25,18 @@ __all__ = ["ArmParams", "ParameterError", "default_params_path", "load_params"]
 
 
 class ParameterError(ValueError):
-    """An arm parameter is missing, unknown or invalid; the message starts with the key."""
+    """A parameter is missing, unknown or invalid: ``key`` names it, ``message`` says why.
+
+    The one error class of every flexarm configuration (arm parameters here; the plant's
+    ``plant_config.ConfigError``, the ukf's ``core.config.ParameterError`` and the smc's
+    ``core.config.ConfigError`` derive from it), so callers read ``.key`` and ``.message``
+    instead of parsing the text. ``str()`` is ``"key: message"`` (subclasses may word it).
+    """
 
     def __init__(self, key: str, message: str) -> None:
         super().__init__(f"{key}: {message}")
         self.key = key
+        self.message = message
 
 
 # Keys that may be zero: 0 switches the effect off (damping, noise).

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from flexarm_launch.campaign_spec import CampaignError, RunSpec, expand, load_campaign, resolve_campaign
+from flexarm_sim import exit_codes
 
 RESULTS = "results.jsonl"
 
@@ -264,7 +265,7 @@ def run(args: argparse.Namespace) -> int:
         c = load_campaign(resolve_campaign(args.campaign))
     except CampaignError as exc:
         print(f"flexarm campaign: invalid campaign: {exc}", file=sys.stderr)
-        return 2
+        return exit_codes.BAD_PARAMETER
     out = Path(args.out)
     where = args.scheduler or f"LocalCluster, {args.workers or os.cpu_count()} workers on 127.0.0.1"
     n = c["runs"] + c["collision_free_runs"]
@@ -280,10 +281,10 @@ def run(args: argparse.Namespace) -> int:
         )
     except CampaignError as exc:
         print(f"flexarm campaign: {exc}", file=sys.stderr)
-        return 2
+        return exit_codes.BAD_PARAMETER
     except KeyboardInterrupt:
         print(f"\nflexarm campaign: interrupted; finish it with --resume --out {out}", file=sys.stderr)
-        return 130
+        return exit_codes.INTERRUPTED
     from flexarm_launch.campaign_calibrate import CALIBRATION_JSON
 
     cal_json = out / CALIBRATION_JSON

@@ -8,6 +8,7 @@ import argparse
 import sys
 
 from flexarm_launch import campaign, launch, runner
+from flexarm_sim import exit_codes
 
 
 def _forward(module: str, argv: list[str]) -> int:
@@ -39,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
-        return 2
+        return exit_codes.BAD_PARAMETER
     return int(args.func(args))
 
 

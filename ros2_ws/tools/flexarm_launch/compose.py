@@ -19,6 +19,8 @@ from typing import Any
 
 from flexarm_sim.ros_common import run_nodes
 
+from flexarm_sim import exit_codes
+
 #: node name -> (module, class) of the node object each executable runs.
 NODE_CLASSES = {
     "plant": ("flexarm_sim.plant_node", "PlantNode"),
@@ -40,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0].startswith("-"):
         print("usage: python -m flexarm_launch.compose plant,ukf,smc [--ros-args ...]", file=sys.stderr)
-        return 2
+        return exit_codes.BAD_PARAMETER
     names = [n for n in argv[0].split(",") if n]
     try:
         return run_nodes([factory(n) for n in names], args=argv[1:])
@@ -48,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
         if getattr(exc, "key", None) is None:
             raise
         print(f"compose: bad parameter: {exc}", file=sys.stderr)
-        return 2
+        return exit_codes.BAD_PARAMETER
 
 
 if __name__ == "__main__":

@@ -29,10 +29,11 @@ bag and/or ``.mcap`` files the recorder wrote, with nothing but the files a run 
 refuses ``.`` or any directory holding the current one, the home directory, ``/``, and any other
 non-empty directory.
 
-Exit codes: 0 done; 2 invalid scenario or bad option (nothing started); 3 a node died; 4 the
-graph did not match or the plant did not start; 5 a node exited non-zero at shutdown; 6 the
-plant stopped the run at its range check (the state left the model's range: the reason is
-printed and written to ``summary.json`` as ``stopped_by_range_check``); 130 interrupted by
+Exit codes (``flexarm_sim.exit_codes``): 0 done; 2 invalid scenario or bad option (nothing
+started); 3 a node died; 4 the graph did not match or the plant did not start; 5 a node exited
+non-zero at shutdown; 6 the plant stopped the run at its range check (the state left the
+model's range: the reason is printed and written to ``summary.json`` as
+``stopped_by_range_check``); 130 interrupted by
 SIGINT, 143 by SIGTERM (128 + the signal).
 """
 
@@ -56,6 +57,7 @@ from flexarm_launch.preflight import PreflightError, check_parameters
 from flexarm_launch.processes import ProcessGroup
 from flexarm_launch.report_lines import summary_lines
 from flexarm_launch.scenario import Scenario, ScenarioError, load, truth_parameters
+from flexarm_sim import exit_codes
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "config" / "scenarios"
 NODE_EXECUTABLES = {
@@ -486,7 +488,7 @@ class _SignalState:
 
     @property
     def exit_code(self) -> int | None:
-        return None if self.signum is None else 128 + int(self.signum)
+        return None if self.signum is None else exit_codes.of_signal(self.signum)
 
 
 def _recorder_status(path: Path) -> dict[str, Any] | None:
@@ -510,7 +512,7 @@ def run(args: argparse.Namespace) -> int:
         return _run(args, sig)
     except Interrupted as exc:  # before any process started
         print(f"\nflexarm launch: {exc}, nothing started", file=sys.stderr)
-        return 128 + exc.signum
+        return exit_codes.of_signal(exc.signum)
     finally:
         sig.restore()
 
@@ -525,7 +527,7 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
             sc = validate({**sc.data, "mode": args.mode}, source=sc.source)
     except ScenarioError as exc:
         print(f"flexarm launch: invalid scenario: {exc}", file=sys.stderr)
-        return 2
+        return exit_codes.BAD_PARAMETER
     record_dir = Path(args.record) if args.record else None
     min_subs = 1 + (1 if record_dir else 0)
     params = node_parameters(sc, autostart=False, min_subscribers=min_subs)
@@ -537,7 +539,7 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
         )
     except PreflightError as exc:
         print(f"flexarm launch: invalid parameter: {exc}", file=sys.stderr)
-        return 2
+        return exit_codes.BAD_PARAMETER
     recorder_options: list[str] = checked["recorder"]
     log_dir_problem = None
     if record_dir is not None:
@@ -545,7 +547,7 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
         log_dir_problem = _log_dir_problem(record_dir.parent / f"{record_dir.name}.logs")
         if problem or log_dir_problem:
             print(f"flexarm launch: {problem or log_dir_problem}", file=sys.stderr)
-            return 2
+            return exit_codes.BAD_PARAMETER
         if record_dir.exists():
             shutil.rmtree(record_dir)
     work = Path(tempfile.mkdtemp(prefix="flexarm-launch-"))
@@ -599,7 +601,7 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
                     group.start(name, [_exe(*NODE_EXECUTABLES[name]), *ros_args])
         except FileNotFoundError as exc:
             print(f"flexarm launch: {exc}", file=sys.stderr)
-            return 2
+            return exit_codes.BAD_PARAMETER
         mon = GraphMonitor(ns, "/clock" if sim else "strain")
         # 1. wait until all pairs are matched (and the recorder has matched every publisher)
         needs = _needs(record_dir is not None, sim)
@@ -627,14 +629,14 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
                 f"flexarm launch: graph not matched after {args.match_timeout} s: " + "; ".join(missing),
                 file=sys.stderr,
             )
-            return 4
+            return exit_codes.LAUNCH_GRAPH_NOT_READY
         mon.spin(0.3)  # let the last discovered pairs finish matching on the writers' side
         # 2. start time
         if sim:
             ok, msg = mon.call_start(10.0)
             if not ok:
                 print(f"flexarm launch: plant did not start: {msg}", file=sys.stderr)
-                return 4
+                return exit_codes.LAUNCH_GRAPH_NOT_READY
         else:
             print(
                 f"flexarm launch: waiting for a driver to publish {mon.topic('strain')} "
@@ -684,7 +686,7 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
         bad = {k: v for k, v in codes.items() if v not in (0, None)}
         if bad:
             print(f"flexarm launch: non-zero exit codes at shutdown: {bad}", file=sys.stderr)
-            rc = 5
+            rc = exit_codes.LAUNCH_SHUTDOWN_ERROR
         if range_stop is not None:
             print(f"flexarm launch: run stopped by the plant's range check: {range_stop}", file=sys.stderr)
             rc = EXIT_RANGE_STOP
@@ -702,7 +704,7 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
             if rep is not None:
                 print(_recording_line(rep), file=sys.stderr)
             print(f"bag: {record_dir}", file=sys.stderr)
-        return 128 + exc.signum
+        return exit_codes.of_signal(exc.signum)
     finally:
         sig.stopping = True
         group.stop_all(order=stop_order)
@@ -767,7 +769,7 @@ def _recording_line(rep: dict[str, Any]) -> str:
 #: Exit code of the plant node when its range check stopped the run (one definition, in the plant's config).
 PLANT_EXIT_OUT_OF_RANGE = EXIT_OUT_OF_RANGE
 #: The launcher's exit code when the plant's range check ended the run (summary printed).
-EXIT_RANGE_STOP = 6
+EXIT_RANGE_STOP = exit_codes.RANGE_STOP
 #: The plant logs the reason of a range stop on one line starting with this.
 RANGE_MARKER = "out of range:"
 
@@ -806,7 +808,7 @@ def _died(child: Any) -> int:
         f"last lines of {child.log_path}:\n{child.log_tail()}",
         file=sys.stderr,
     )
-    return 3
+    return exit_codes.LAUNCH_NODE_DIED
 
 
 def _summary(

@@ -24,6 +24,8 @@ import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
+from flexarm_sim.core.params import ParameterError
+
 #: ``parameters.recorder`` keys the launcher passes to the recorder: key -> (type, CLI option).
 RECORDER_PARAMETERS: dict[str, tuple[type, str]] = {
     "chunk_size": (int, "--chunk-size"),
@@ -34,21 +36,14 @@ RECORDER_PARAMETERS: dict[str, tuple[type, str]] = {
 }
 
 
-class PreflightError(ValueError):
-    """A node parameter is unknown or invalid; ``node`` and ``key`` name it."""
+class PreflightError(ParameterError):
+    """A node parameter is unknown or invalid; ``node`` and ``key`` name it (flexarm_sim's ParameterError)."""
 
     def __init__(self, node: str, key: str, message: str) -> None:
+        ValueError.__init__(self, f"parameters.{node}.{key}: {message}")
         self.node = node
         self.key = key
-        super().__init__(f"parameters.{node}.{key}: {message}")
-
-
-def _strip_key(msg: str, key: str) -> str:
-    """``parameter 'kappa': must be ...`` / ``kappa: must be ...`` -> ``must be ...``."""
-    for prefix in (f"parameter '{key}': ", f"{key}: "):
-        if msg.startswith(prefix):
-            return msg[len(prefix) :]
-    return msg
+        self.message = message
 
 
 def plant_known_keys() -> set[str]:
@@ -76,7 +71,7 @@ def check_plant(params: Mapping[str, Any]) -> Any:
     try:
         cfg = check_config(values, arm)
     except ConfigError as exc:
-        raise PreflightError("plant", exc.key, _strip_key(str(exc), exc.key)) from None
+        raise PreflightError("plant", exc.key, exc.message) from None
     overrides = dict(arm)
     overrides.update(dt=cfg.dt, n_modes=cfg.modes)
     try:  # what build_plant reads (without building the model)
@@ -89,7 +84,7 @@ def check_plant(params: Mapping[str, Any]) -> Any:
             name = "params_file"
         else:
             name = ARM_PREFIX + key
-        raise PreflightError("plant", name, str(exc)) from None
+        raise PreflightError("plant", name, exc.message) from None
     return cfg
 
 
@@ -100,7 +95,7 @@ def check_ukf(params: Mapping[str, Any]) -> Any:
     try:
         return ecfg.parse_settings({**ecfg.load_defaults(), **params})
     except ecfg.ParameterError as exc:
-        raise PreflightError("ukf", exc.key, _strip_key(str(exc), exc.key)) from None
+        raise PreflightError("ukf", exc.key, exc.message) from None
 
 
 def check_smc(params: Mapping[str, Any]) -> Any:
@@ -114,7 +109,7 @@ def check_smc(params: Mapping[str, Any]) -> Any:
     try:
         return ccfg.validate({**defaults, **params})
     except ccfg.ConfigError as exc:
-        raise PreflightError("smc", exc.key, _strip_key(str(exc), exc.key)) from None
+        raise PreflightError("smc", exc.key, exc.message) from None
 
 
 def check_recorder(params: Mapping[str, Any]) -> list[str]:

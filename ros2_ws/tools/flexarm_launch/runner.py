@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from flexarm_launch.scenario import Scenario
+from flexarm_sim import exit_codes
 
 
 @dataclass
@@ -261,7 +262,7 @@ def run(args: argparse.Namespace) -> int:
             raise ScenarioError("mode: flexarm run is the lockstep graph without middleware (use lockstep)")
     except ScenarioError as exc:
         print(f"flexarm run: invalid scenario: {exc}", file=sys.stderr)
-        return 2
+        return exit_codes.BAD_PARAMETER
     from flexarm_launch.preflight import PreflightError
 
     print(f"flexarm run: {sc['name']} ({sc.source}), lockstep, {sc['duration']} s, offline", file=sys.stderr)
@@ -269,7 +270,7 @@ def run(args: argparse.Namespace) -> int:
         res = run_scenario(sc)
     except PreflightError as exc:
         print(f"flexarm run: invalid parameter: {exc}", file=sys.stderr)
-        return 2
+        return exit_codes.BAD_PARAMETER
     summary = summarize(res.run_data())
     sim_s = (len(res.t_ns) - 1) * float(sc["dt"])
     rtf = sim_s / res.wall_s
@@ -292,7 +293,7 @@ def run(args: argparse.Namespace) -> int:
         (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
         lines.append(f"summary: {out / 'summary.json'}")
     print("\n".join(x for x in lines if x))
-    return 6 if res.stopped_by_range_check else 0
+    return exit_codes.RANGE_STOP if res.stopped_by_range_check else exit_codes.OK
 
 
 def add_parser(sub: Any) -> None:
