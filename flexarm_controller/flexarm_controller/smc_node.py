@@ -43,6 +43,7 @@ from flexarm_sim.ros_common import (
     DEFAULT_NAMESPACE,
     SERVICES,
     TOPICS,
+    FlexarmNode,
     Throttle,
     dt_to_ns,
     finite_vector,
@@ -76,7 +77,7 @@ def undeclared_parameters(node: Node) -> list[str]:
     return sorted(n for n in given - declared if not n.startswith("qos_overrides."))
 
 
-class SmcNode(Node):
+class SmcNode(FlexarmNode):
     """Sliding-mode controller node (see module docstring)."""
 
     def __init__(self, **kwargs: Any) -> None:

@@ -36,6 +36,7 @@ from flexarm_sim.ros_common import (
     JOINT_NAMES,
     SERVICES,
     TOPICS,
+    FlexarmNode,
     Throttle,
     dt_to_ns,
     finite_vector,
@@ -69,7 +70,7 @@ def undeclared_parameters(node: Node) -> list[str]:
     return sorted(n for n in given - declared if not n.startswith("qos_overrides."))
 
 
-class UkfNode(Node):
+class UkfNode(FlexarmNode):
     """The ``ukf`` node of the topic contract (docs/design.md)."""
 
     def __init__(self, **kwargs: Any) -> None:

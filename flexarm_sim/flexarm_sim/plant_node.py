@@ -61,7 +61,6 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import InvalidHandle
-from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -92,6 +91,7 @@ from flexarm_sim.ros_common import (
     JOINT_NAMES,
     SERVICES,
     TOPICS,
+    FlexarmNode,
     Throttle,
     finite_vector,
     run_node,
@@ -101,7 +101,7 @@ from flexarm_sim.ros_common import (
 __all__ = ["DEFAULTS", "ConfigError", "PlantConfig", "PlantNode", "check_config", "main"]
 
 
-class PlantNode(Node):
+class PlantNode(FlexarmNode):
     """Simulator node: the core ``Plant`` behind the topic contract, lockstep or realtime."""
 
     def __init__(self, **kwargs: Any) -> None:

@@ -18,7 +18,10 @@ from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from flexarm_sim import exit_codes
 
 #: QoS of every data topic of the contract: reliable, keep last 1000 (1 s at 1 kHz, so a
 #: reader that falls behind for a moment, e.g. the recorder on a busy machine, loses
@@ -161,6 +164,23 @@ def make_executor(kind: str = "events") -> Any:
 
         return SingleThreadedExecutor()
     raise ValueError(f"executor: unknown kind {kind!r} (use 'events' or 'single')")
+
+
+class FlexarmNode(Node):
+    """Base of the plant, ukf and smc nodes: what ``run_nodes`` relies on, declared once.
+
+    ``done``: set True to end the process (the plant after its duration or a range stop);
+    ``exit_code``: the process's exit code (``flexarm_sim.exit_codes``; ``run_nodes`` returns the
+    largest of its nodes'); ``close()``: release timers and threads before the node is destroyed.
+    """
+
+    def __init__(self, node_name: str, **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self.done = False
+        self.exit_code = exit_codes.OK
+
+    def close(self) -> None:
+        """Release timers and threads (called by ``run_nodes`` before ``destroy_node``)."""
 
 
 def spin_until_done(executor: Any, nodes: Sequence[Any], poll_s: float = 0.1) -> None:
