@@ -53,7 +53,6 @@ from flexarm_sim.ros_common import (
 )
 from geometry_msgs.msg import Point, PointStamped
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.node import Node
 
 from flexarm_controller.core.clock import SampleClock, StampKind
 from flexarm_controller.core.config import ConfigError, build_model, load_defaults, validate
@@ -64,17 +63,6 @@ from flexarm_msgs.srv import SetSuspend
 from flexarm_sim import exit_codes
 
 NAN_POINT = (math.nan, math.nan)
-
-
-def undeclared_parameters(node: Node) -> list[str]:
-    """Names given to ``node`` (params file, ``-p``) that it did not declare, sorted.
-
-    Call after the node declared all its parameters. ``use_sim_time`` (declared by rclpy)
-    and ``qos_overrides.*`` (read by rclpy when publishers are created) are never unknown.
-    """
-    given = set(getattr(node, "_parameter_overrides", {}) or {})
-    declared = set(getattr(node, "_parameters", {}) or {}) | {"use_sim_time"}
-    return sorted(n for n in given - declared if not n.startswith("qos_overrides."))
 
 
 class SmcNode(FlexarmNode):
@@ -89,7 +77,7 @@ class SmcNode(FlexarmNode):
         for key, default in defaults.items():
             self.declare_parameter(key, default, ParameterDescriptor(dynamic_typing=True))
             values[key] = self.get_parameter(key).value
-        unknown = undeclared_parameters(self)
+        unknown = self.undeclared_parameters()
         if unknown:
             raise ConfigError(unknown[0], "unknown parameter of node smc (not declared; a typo?)")
         self.cfg = validate(values)  # ConfigError names the key

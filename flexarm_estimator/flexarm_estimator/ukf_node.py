@@ -45,7 +45,6 @@ from flexarm_sim.ros_common import (
     stamp_to_ns,
 )
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -59,17 +58,6 @@ from .core.estimator import Estimate
 _DYNAMIC = ParameterDescriptor(dynamic_typing=True)
 
 
-def undeclared_parameters(node: Node) -> list[str]:
-    """Names given to ``node`` (params file, ``-p``) that it did not declare, sorted.
-
-    Call after the node declared all its parameters. ``use_sim_time`` (declared by rclpy)
-    and ``qos_overrides.*`` (read by rclpy when publishers are created) are never unknown.
-    """
-    given = set(getattr(node, "_parameter_overrides", {}) or {})
-    declared = set(getattr(node, "_parameters", {}) or {}) | {"use_sim_time"}
-    return sorted(n for n in given - declared if not n.startswith("qos_overrides."))
-
-
 class UkfNode(FlexarmNode):
     """The ``ukf`` node of the topic contract (docs/design.md)."""
 
@@ -80,7 +68,7 @@ class UkfNode(FlexarmNode):
         values = {}
         for key, default in defaults.items():
             values[key] = self.declare_parameter(key, default, _DYNAMIC).value
-        unknown = undeclared_parameters(self)
+        unknown = self.undeclared_parameters()
         if unknown:
             raise ParameterError(
                 unknown[0], f"unknown parameter of node ukf (not declared; known: {', '.join(defaults)})"

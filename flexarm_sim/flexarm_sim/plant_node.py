@@ -135,7 +135,7 @@ class PlantNode(FlexarmNode):
             p = self.declare_parameter(ARM_PREFIX + f.name, None, dyn)
             if p.value is not None:
                 arm[f.name] = p.value
-        unknown = sorted(set(getattr(self, "_parameter_overrides", {})) - set(self._parameters))
+        unknown = self.undeclared_parameters()
         if unknown:
             known = ", ".join(DEFAULTS)
             raise ConfigError(unknown[0], f"unknown parameter of node plant (known: {known}, arm.*)")

@@ -182,6 +182,17 @@ class FlexarmNode(Node):
     def close(self) -> None:
         """Release timers and threads (called by ``run_nodes`` before ``destroy_node``)."""
 
+    def undeclared_parameters(self) -> list[str]:
+        """Names given to the node (params file, ``-p``) that it did not declare, sorted.
+
+        Call after the node declared all its parameters; every flexarm node refuses these at
+        start-up (exit 2, the first one named). ``use_sim_time`` (declared by rclpy) and
+        ``qos_overrides.*`` (read by rclpy when publishers are created) are never unknown.
+        """
+        given = set(getattr(self, "_parameter_overrides", {}) or {})
+        declared = set(getattr(self, "_parameters", {}) or {}) | {"use_sim_time"}
+        return sorted(n for n in given - declared if not n.startswith("qos_overrides."))
+
 
 def spin_until_done(executor: Any, nodes: Sequence[Any], poll_s: float = 0.1) -> None:
     """Spin ``executor`` until rclpy shuts down or any node sets ``node.done = True``.
