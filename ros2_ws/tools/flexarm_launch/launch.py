@@ -53,8 +53,17 @@ from typing import Any
 import yaml
 from flexarm_sim.plant_config import EXIT_OUT_OF_RANGE
 
+from flexarm_launch.graph_monitor import GraphMonitor, Progress, graph_needs
 from flexarm_launch.preflight import PreflightError, check_parameters
 from flexarm_launch.processes import ProcessGroup
+from flexarm_launch.recording import (
+    check_record_dir,
+    log_dir_problem,
+    recorder_status,
+    recorder_unmatched,
+    recording_line,
+    recording_report,
+)
 from flexarm_launch.report_lines import summary_lines
 from flexarm_launch.scenario import Scenario, ScenarioError, load, truth_parameters
 from flexarm_sim import exit_codes
@@ -168,288 +177,6 @@ def _exe(pkg: str, exe: str) -> str:
     return str(path)
 
 
-class Progress:
-    """A one-line progress bar on a terminal, a line per 10 % otherwise."""
-
-    def __init__(self, total_s: float, stream: Any = sys.stderr) -> None:
-        self.total = total_s
-        self.stream = stream
-        self.tty = stream.isatty()
-        self.t0 = time.monotonic()
-        self._last_draw = 0.0
-        self._last_decile = -1
-
-    def update(self, sim_s: float, final: bool = False) -> None:
-        """Show simulated time ``sim_s`` of ``total``."""
-        now = time.monotonic()
-        frac = min(1.0, max(0.0, sim_s / self.total)) if self.total > 0 else 1.0
-        wall = now - self.t0
-        rtf = sim_s / wall if wall > 0 else 0.0
-        bar = "#" * int(frac * 30)
-        line = f"[{bar:<30}] {sim_s:7.3f} / {self.total:.3f} s sim  {wall:6.1f} s wall  RTF {rtf:4.2f}"
-        if self.tty:
-            if final or now - self._last_draw > 0.2:
-                self.stream.write("\r" + line + ("\n" if final else ""))
-                self.stream.flush()
-                self._last_draw = now
-        else:
-            decile = int(frac * 10)
-            if decile > self._last_decile or final:
-                self.stream.write(line + "\n")
-                self.stream.flush()
-                self._last_decile = decile
-
-
-class GraphMonitor:
-    """The launcher's own rclpy node: waits for matching, calls plant/start, follows time."""
-
-    def __init__(self, namespace: str, progress_topic: str) -> None:
-        import rclpy
-        from rclpy.node import Node
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from rclpy.signals import SignalHandlerOptions
-
-        from flexarm_msgs.msg import CollisionEvent
-
-        # the launcher handles SIGINT/SIGTERM itself (Python handlers, run between spin_once calls)
-        rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
-        self.rclpy = rclpy
-        self.ns = namespace.rstrip("/")
-        self.node = Node("flexarm_launcher", namespace=self.ns or "/")
-        self.sim_time = 0.0  # time of the newest sample since the first one (the driver's clock origin t0)
-        self.t0: float | None = None  # stamp of the first sample seen (s, the driver's clock)
-        self.last_data_wall = None
-        self.collisions: list[Any] = []
-        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-        # The progress topic comes at 1 kHz: it is not run by the executor (a callback per
-        # message cost the launcher about 0.4 ms of CPU per sample, taken from the loop on a
-        # 2-core machine); ``spin`` takes the newest message of its depth-1 queue instead.
-        from flexarm_sim.ros_common import polled_callback_group
-
-        polled = polled_callback_group()
-        if progress_topic == "/clock":
-            from rosgraph_msgs.msg import Clock
-
-            self._progress_sub = _clock_subscription(self.node, Clock, qos, polled)
-            self._stamp_of = lambda m: m.clock
-        else:
-            from flexarm_msgs.msg import Strain
-
-            self._progress_sub = self.node.create_subscription(
-                Strain, progress_topic, _never_called, qos, callback_group=polled
-            )
-            self._stamp_of = lambda m: m.header.stamp
-        from flexarm_sim.ros_common import DATA_QOS
-
-        self.node.create_subscription(CollisionEvent, "collision", self.collisions.append, DATA_QOS)
-
-    def _time(self, stamp: Any) -> None:
-        t = stamp.sec + stamp.nanosec * 1e-9
-        if self.t0 is None:
-            self.t0 = t  # a driver's clock need not start at 0 (docs/design.md, "Driver clock")
-        self.sim_time = t - self.t0
-        self.last_data_wall = time.monotonic()
-
-    def topic(self, name: str) -> str:
-        """Absolute topic name in the graph namespace."""
-        return name if name.startswith("/") else f"{self.ns}/{name}"
-
-    def _take_progress(self) -> None:
-        """Take the waiting progress message(s) of the polled subscription; the newest sets the time."""
-        sub = self._progress_sub
-        for _ in range(100):
-            try:
-                with sub.handle:
-                    taken = sub.handle.take_message(sub.msg_type, False)
-            except Exception:  # noqa: BLE001 (context shut down while taking)
-                return
-            if taken is None:
-                return
-            self._time(self._stamp_of(taken[0]))
-
-    def spin(self, seconds: float) -> None:
-        """Process callbacks for ``seconds`` (and take the progress messages every 50 ms at most)."""
-        end = time.monotonic() + seconds
-        while time.monotonic() < end and self.rclpy.ok():
-            self._take_progress()
-            self.rclpy.spin_once(self.node, timeout_sec=max(0.0, min(0.05, end - time.monotonic())))
-        self._take_progress()
-
-    def unmatched(self, needs: dict[str, tuple[int, int]]) -> list[str]:
-        """Which topics lack publishers/subscribers: needs = {topic: (min_pubs, min_subs)}."""
-        missing = []
-        for topic, (npub, nsub) in needs.items():
-            full = self.topic(topic)
-            pubs = self.node.count_publishers(full)
-            subs = self.node.count_subscribers(full)
-            if pubs < npub or subs < nsub:
-                missing.append(f"{full} (publishers {pubs}/{npub}, subscribers {subs}/{nsub})")
-        return missing
-
-    def call_start(self, timeout_s: float) -> tuple[bool, str]:
-        """Call ``plant/start`` (std_srvs/Trigger)."""
-        from std_srvs.srv import Trigger
-
-        cli = self.node.create_client(Trigger, "plant/start")
-        if not cli.wait_for_service(timeout_sec=timeout_s):
-            return False, f"service {self.topic('plant/start')} did not appear in {timeout_s} s"
-        fut = cli.call_async(Trigger.Request())
-        end = time.monotonic() + timeout_s
-        while not fut.done() and time.monotonic() < end:
-            self.rclpy.spin_once(self.node, timeout_sec=0.05)
-        if not fut.done():
-            return False, "plant/start did not answer"
-        res = fut.result()
-        return bool(res.success), res.message
-
-    def close(self) -> None:
-        """Destroy the node and shut rclpy down."""
-        self.node.destroy_node()
-        self.rclpy.try_shutdown()
-
-
-#: Content filter of the launcher's /clock subscription: the first sample of every 0.1 s of
-#: simulated time (nanosec in [j * 1e8, j * 1e8 + 1e6)), 10 messages per simulated second
-#: instead of 1000. Fast DDS filters on the writer's side, so the other samples are not
-#: even sent to the launcher (each delivery wakes threads in both processes).
-CLOCK_FILTER = " OR ".join(
-    f"(clock.nanosec >= {j * 100_000_000} AND clock.nanosec < {j * 100_000_000 + 1_000_000})"
-    for j in range(10)
-)
-
-
-def _clock_subscription(node: Any, clock_type: Any, qos: Any, group: Any) -> Any:
-    """The polled /clock subscription, content filtered (CLOCK_FILTER) where the RMW supports it."""
-    try:
-        from rclpy.subscription_content_filter_options import ContentFilterOptions
-
-        sub = node.create_subscription(
-            clock_type,
-            "/clock",
-            _never_called,
-            qos,
-            callback_group=group,
-            content_filter_options=ContentFilterOptions(
-                filter_expression=CLOCK_FILTER, expression_parameters=[]
-            ),
-        )
-        if sub.is_cft_enabled:
-            return sub
-        node.destroy_subscription(sub)
-    except Exception:  # noqa: BLE001 (an RMW without content filters: every sample, still polled)
-        pass
-    return node.create_subscription(clock_type, "/clock", _never_called, qos, callback_group=group)
-
-
-def _never_called(_msg: Any) -> None:
-    """Callback of a polled subscription (the executor never runs it)."""
-    raise AssertionError("polled subscription callback called")
-
-
-def _needs(record: bool, sim: bool) -> dict[str, tuple[int, int]]:
-    """Publisher/subscriber counts that must be matched before time starts."""
-    r = 1 if record else 0
-    needs = {
-        "strain": (1 if sim else 0, 1 + r),
-        "potentiometer": (1 if sim else 0, 1 + r),
-        "state_estimate": (1, 1 + r),
-        "torque_command": (1, (1 if sim else 0) + r),
-        "collision": (1, 2 + r),  # smc and the launcher itself
-        "collision_isolation": (1, r),
-        "reference": (1, r),
-        "controller_status": (1, r),
-    }
-    if sim:
-        needs["ground_truth"] = (1, r)
-        needs["/clock"] = (1, 1 + r)  # the launcher's progress subscription
-    return needs
-
-
-#: Files a run puts in a bag directory (besides ``*.mcap``): what ``--overwrite`` may delete.
-BAG_FILES = ("metadata.yaml", "metadata.yaml.tmp", "summary.json")
-BAG_SUFFIXES = (".mcap", ".mcap.truncated")
-
-
-def _mcap_written_by_recorder(path: Path) -> bool:
-    """True if ``path`` is an MCAP file whose header names the flexarm bag writer."""
-    from flexarm_tools.bagwriter import LIBRARY
-    from mcap.records import Header
-    from mcap.stream_reader import StreamReader
-
-    try:
-        with open(path, "rb") as f:
-            for rec in StreamReader(f).records:
-                return isinstance(rec, Header) and rec.library == LIBRARY
-    except Exception:  # noqa: BLE001 (not an MCAP file, or empty)
-        return False
-    return False
-
-
-def bag_problem(path: Path) -> str | None:
-    """Why the existing directory ``path`` is not a flexarm bag (None: it is one)."""
-    if not path.is_dir():
-        return "is not a directory"
-    entries = sorted(path.iterdir())
-    if not entries:
-        return None  # empty: nothing to lose
-    is_bag = False
-    for e in entries:
-        if e.name == "metadata.yaml":
-            try:
-                doc = yaml.safe_load(e.read_text(encoding="utf-8"))
-            except (OSError, yaml.YAMLError, UnicodeDecodeError):
-                return "has a metadata.yaml that is not a rosbag2 bag's"
-            if not (isinstance(doc, dict) and "rosbag2_bagfile_information" in doc):
-                return "has a metadata.yaml that is not a rosbag2 bag's"
-            is_bag = True
-        elif e.name.endswith(BAG_SUFFIXES) and e.is_file():
-            if not _mcap_written_by_recorder(e):
-                if e.name.endswith(".mcap"):
-                    return f"holds {e.name}, not written by the flexarm recorder"
-            else:
-                is_bag = True
-        elif e.name == "plots" and e.is_dir() and all(x.suffix == ".png" for x in e.iterdir()):
-            continue
-        elif e.name in BAG_FILES and e.is_file():
-            continue
-        else:
-            return f"holds {e.name!r}, which a flexarm bag does not"
-    return None if is_bag else "is not a flexarm bag (no metadata.yaml, no recorder .mcap)"
-
-
-def check_record_dir(record_dir: Path, overwrite: bool) -> str | None:
-    """Error text if ``--record record_dir`` (with/without ``--overwrite``) must be refused, else None."""
-    try:
-        target = record_dir.resolve()
-    except OSError as exc:
-        return f"--record {record_dir}: {exc}"
-    protected = {Path("/").resolve(), Path.home().resolve(), Path.cwd().resolve()}
-    if target in protected or any(p.is_relative_to(target) for p in protected if p != Path("/")):
-        return f"--record {record_dir}: refusing to record into (or replace) {target}"
-    if not record_dir.exists() and not record_dir.is_symlink():
-        return None
-    if not overwrite:
-        if record_dir.is_dir() and not any(record_dir.iterdir()):
-            return None
-        return f"{record_dir} exists (use --overwrite or another --record DIR)"
-    if record_dir.is_symlink():
-        return f"--overwrite: {record_dir} is a symbolic link; refusing to replace it"
-    why = bag_problem(record_dir)
-    if why is not None:
-        return f"--overwrite: refusing to delete {record_dir}: it {why}"
-    return None
-
-
-def _log_dir_problem(log_dir: Path) -> str | None:
-    """Why the launcher's old ``NAME.logs`` directory must not be deleted (None: only node logs)."""
-    if not log_dir.exists():
-        return None
-    if not log_dir.is_dir() or log_dir.is_symlink():
-        return f"{log_dir} exists and is not a log directory of flexarm launch"
-    bad = [e.name for e in log_dir.iterdir() if not (e.is_file() and e.suffix == ".log")]
-    return f"{log_dir} holds {bad[0]!r}, not a node log; refusing to delete it" if bad else None
-
-
 class Interrupted(BaseException):
     """SIGINT or SIGTERM reached the launcher (raised from its signal handler, like KeyboardInterrupt)."""
 
@@ -491,19 +218,6 @@ class _SignalState:
         return None if self.signum is None else exit_codes.of_signal(self.signum)
 
 
-def _recorder_status(path: Path) -> dict[str, Any] | None:
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-
-
-def _recorder_unmatched(status: dict[str, Any] | None, topics: list[str]) -> list[str]:
-    """Topics whose publisher the recorder's subscription has not matched yet."""
-    matched = (status or {}).get("matched", {})
-    return [t for t in topics if int(matched.get(t, 0)) < 1]
-
-
 def run(args: argparse.Namespace) -> int:
     """Run ``flexarm launch``; return the exit code (SIGINT/SIGTERM: 130/143 after a clean stop)."""
     sig = _SignalState()
@@ -541,12 +255,12 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
         print(f"flexarm launch: invalid parameter: {exc}", file=sys.stderr)
         return exit_codes.BAD_PARAMETER
     recorder_options: list[str] = checked["recorder"]
-    log_dir_problem = None
+    logs_problem = None
     if record_dir is not None:
         problem = check_record_dir(record_dir, args.overwrite)
-        log_dir_problem = _log_dir_problem(record_dir.parent / f"{record_dir.name}.logs")
-        if problem or log_dir_problem:
-            print(f"flexarm launch: {problem or log_dir_problem}", file=sys.stderr)
+        logs_problem = log_dir_problem(record_dir.parent / f"{record_dir.name}.logs")
+        if problem or logs_problem:
+            print(f"flexarm launch: {problem or logs_problem}", file=sys.stderr)
             return exit_codes.BAD_PARAMETER
         if record_dir.exists():
             shutil.rmtree(record_dir)
@@ -604,7 +318,7 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
             return exit_codes.BAD_PARAMETER
         mon = GraphMonitor(ns, "/clock" if sim else "strain")
         # 1. wait until all pairs are matched (and the recorder has matched every publisher)
-        needs = _needs(record_dir is not None, sim)
+        needs = graph_needs(record_dir is not None, sim)
         rec_topics = [mon.topic(t) for t, (npub, _) in needs.items() if npub >= 1]
 
         def missing_now() -> list[str]:
@@ -612,7 +326,7 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
             if record_dir is not None:
                 out += [
                     f"{t} (not yet matched by the recorder)"
-                    for t in _recorder_unmatched(_recorder_status(status_file), rec_topics)
+                    for t in recorder_unmatched(recorder_status(status_file), rec_topics)
                 ]
             return out
 
@@ -690,7 +404,7 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
         if range_stop is not None:
             print(f"flexarm launch: run stopped by the plant's range check: {range_stop}", file=sys.stderr)
             rc = EXIT_RANGE_STOP
-        recording = _recording_report(record_dir, _recorder_status(status_file)) if record_dir else None
+        recording = recording_report(record_dir, recorder_status(status_file)) if record_dir else None
         _summary(sc, record_dir, mon, wall, args, stopped_by_range_check=range_stop, recording=recording)
         if sig.exit_code is not None:
             return sig.exit_code
@@ -700,9 +414,9 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
         print(f"\nflexarm launch: {exc}, stopping nodes", file=sys.stderr)
         group.stop_all(order=stop_order)
         if record_dir is not None:
-            rep = _recording_report(record_dir, _recorder_status(status_file))
+            rep = recording_report(record_dir, recorder_status(status_file))
             if rep is not None:
-                print(_recording_line(rep), file=sys.stderr)
+                print(recording_line(rep), file=sys.stderr)
             print(f"bag: {record_dir}", file=sys.stderr)
         return exit_codes.of_signal(exc.signum)
     finally:
@@ -721,52 +435,6 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
             shutil.rmtree(work, ignore_errors=True)
 
 
-def _recording_report(record_dir: Path | None, status: dict[str, Any] | None) -> dict[str, Any] | None:
-    """What the recorder received and lost per topic (its final status), with the publishers' counters.
-
-    ``lost`` counts, per topic, the messages each publisher sent up to its last received one that
-    are not in the bag (publication sequence numbers). The counters the nodes put in their
-    messages check the tail: ``StateEstimate.samples_processed`` and
-    ``ControllerStatus.commands_sent`` of the last message recorded.
-    """
-    if record_dir is None or not status or not status.get("final"):
-        return None
-    rep: dict[str, Any] = {
-        "received": status.get("received", {}),
-        "lost": {t: n for t, n in (status.get("lost") or {}).items()},
-        "total_lost": int(sum((status.get("lost") or {}).values())),
-    }
-    try:
-        from flexarm_tools import bag
-
-        counters: dict[str, int] = {}
-        for topic, field_name in (
-            ("state_estimate", "samples_processed"),
-            ("controller_status", "commands_sent"),
-        ):
-            full = [t for t in rep["received"] if t.endswith("/" + topic)]
-            if not full:
-                continue
-            last = None
-            for _m, msg in bag.read_decoded(record_dir, full):
-                last = msg
-            if last is not None:
-                counters[f"{topic}.{field_name}"] = int(getattr(last, field_name))
-        rep["publisher_counters"] = counters
-    except Exception as exc:  # noqa: BLE001 (the report is informative; the bag is there)
-        rep["publisher_counters_error"] = f"{type(exc).__name__}: {exc}"
-    return rep
-
-
-def _recording_line(rep: dict[str, Any]) -> str:
-    total = sum(int(n) for n in rep["received"].values())
-    if rep["total_lost"] == 0:
-        return f"recording: {total} messages, none lost (every publisher's sequence complete)"
-    lost = ", ".join(f"{t} {n}" for t, n in sorted(rep["lost"].items()) if n)
-    return f"recording: {total} messages, LOST {rep['total_lost']}: {lost}"
-
-
-#: Exit code of the plant node when its range check stopped the run (one definition, in the plant's config).
 PLANT_EXIT_OUT_OF_RANGE = EXIT_OUT_OF_RANGE
 #: The launcher's exit code when the plant's range check ended the run (summary printed).
 EXIT_RANGE_STOP = exit_codes.RANGE_STOP
@@ -847,7 +515,7 @@ def _summary(
         mode=sc["mode"],
     )
     if recording is not None:
-        lines.append(_recording_line(recording))
+        lines.append(recording_line(recording))
     if record_dir is not None:
         lines.append(f"bag: {record_dir}")
     else:
