@@ -53,7 +53,8 @@ _X_TOL = 1e-11
 _MAX_ITER = 60
 
 
-def _number(name: str, value: object) -> float:
+def finite_number(name: str, value: object) -> float:
+    """``value`` as a finite float; ValueError naming ``name`` otherwise (bools are not numbers)."""
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
         raise ValueError(f"{name}: must be a number, got {value!r}")
     x = float(value)
@@ -99,7 +100,7 @@ class Obstacle:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            object.__setattr__(self, f.name, _number(f.name, getattr(self, f.name)))
+            object.__setattr__(self, f.name, finite_number(f.name, getattr(self, f.name)))
         if self.radius <= 0.0:
             raise ValueError(f"radius: must be > 0, got {self.radius:g}")
         if self.stiffness <= 0.0:
@@ -292,15 +293,15 @@ class ContactModel:
                 raise TypeError(f"obstacles[{i}]: expected Obstacle, got {type(ob).__name__}")
         if isinstance(max_substeps, bool) or int(max_substeps) != max_substeps or max_substeps < 1:
             raise ValueError(f"max_substeps: must be an integer >= 1, got {max_substeps!r}")
-        if not _number("reference_penetration", reference_penetration) > 0.0:
+        if not finite_number("reference_penetration", reference_penetration) > 0.0:
             raise ValueError(f"reference_penetration: must be > 0, got {reference_penetration!r}")
-        if not _number("gate", gate) >= 0.0:
+        if not finite_number("gate", gate) >= 0.0:
             raise ValueError(f"gate: must be >= 0, got {gate!r}")
         self.obstacles = obs
         self.max_substeps = int(max_substeps)
         self.reference_penetration = float(reference_penetration)
         self.gate = float(gate)
-        if not _number("h_omega", h_omega) > 0.0:
+        if not finite_number("h_omega", h_omega) > 0.0:
             raise ValueError(f"h_omega: must be > 0, got {h_omega!r}")
         self.h_omega = float(h_omega)
         p = model.params

@@ -71,6 +71,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from flexarm_sim.core.contact import finite_number
 
 #: Below this normal speed (m/s) of the chosen point a post would be grazed, not run into.
 MIN_NORMAL_SPEED = 1e-3
@@ -107,15 +108,6 @@ class _Reference:
     half: tuple[float, float]  # b_i / 2 (m)
     dt: float
     duration: float
-
-
-def _number(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise ValueError(f"{name}: must be a number, got {value!r}")
-    x = float(value)
-    if not math.isfinite(x):
-        raise ValueError(f"{name}: must be finite, got {value!r}")
-    return x
 
 
 def _reference(scenario: dict[str, Any]) -> _Reference:
@@ -201,16 +193,16 @@ def place_obstacle(
 
     if isinstance(link, bool) or link not in (1, 2):
         raise ValueError(f"link: must be 1 or 2, got {link!r}")
-    fraction = _number("fraction", fraction)
+    fraction = finite_number("fraction", fraction)
     if not 0.0 < fraction <= 1.0:
         raise ValueError(f"fraction: must be in (0, 1] (of L_{link}), got {fraction!r}")
-    time_s = _number("time_s", time_s)
-    R = _number("radius", radius)
+    time_s = finite_number("time_s", time_s)
+    R = finite_number("radius", radius)
     if R <= 0.0:
         raise ValueError(f"radius: must be > 0 m, got {radius!r}")
     law = {f.name: f.default for f in dataclasses.fields(Obstacle)}
-    k = float(law["stiffness"]) if stiffness is None else _number("stiffness", stiffness)
-    lam = float(law["damping"]) if damping is None else _number("damping", damping)
+    k = float(law["stiffness"]) if stiffness is None else finite_number("stiffness", stiffness)
+    lam = float(law["damping"]) if damping is None else finite_number("damping", damping)
     if k <= 0.0:
         raise ValueError(f"stiffness: must be > 0, got {stiffness!r}")
     if lam < 0.0:
