@@ -52,10 +52,9 @@ from flexarm_sim.ros_common import (
     stamp_to_ns,
 )
 from geometry_msgs.msg import Point, PointStamped
-from rcl_interfaces.msg import ParameterDescriptor
 
 from flexarm_controller.core.clock import SampleClock, StampKind
-from flexarm_controller.core.config import ConfigError, build_model, load_defaults, validate
+from flexarm_controller.core.config import TABLE, ConfigError, build_model, validate
 from flexarm_controller.core.controller import TipController
 from flexarm_controller.core.supervisor import Mode
 from flexarm_msgs.msg import CollisionEvent, ControllerStatus, StateEstimate, TorqueCommand
@@ -72,14 +71,10 @@ class SmcNode(FlexarmNode):
         super().__init__("smc", namespace=kwargs.pop("namespace", DEFAULT_NAMESPACE), **kwargs)
         self.exit_code = 0
         self._throttle = Throttle(1.0)
-        defaults = load_defaults()
-        values: dict[str, Any] = {}
-        for key, default in defaults.items():
-            self.declare_parameter(key, default, ParameterDescriptor(dynamic_typing=True))
-            values[key] = self.get_parameter(key).value
+        values = self.declare_table(TABLE)  # core/parameters.py: type, default, unit, rule per key
         unknown = self.undeclared_parameters()
         if unknown:
-            raise ConfigError(unknown[0], "unknown parameter of node smc (not declared; a typo?)")
+            raise ConfigError(unknown[0], TABLE.unknown_message(unknown[0]))
         self.cfg = validate(values)  # ConfigError names the key
         self.model = build_model(self.cfg)
         self.ctrl = TipController(self.model, self.cfg)

@@ -44,7 +44,6 @@ from flexarm_sim.ros_common import (
     run_node,
     stamp_to_ns,
 )
-from rcl_interfaces.msg import ParameterDescriptor
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -52,10 +51,8 @@ from flexarm_msgs.msg import CollisionEvent, StateEstimate, Strain, TorqueComman
 from flexarm_sim import exit_codes
 
 from .core.assembler import SampleAssembler
-from .core.config import ParameterError, build_estimator, load_defaults, parse_settings
+from .core.config import TABLE, ParameterError, build_estimator, parse_settings
 from .core.estimator import Estimate
-
-_DYNAMIC = ParameterDescriptor(dynamic_typing=True)
 
 
 class UkfNode(FlexarmNode):
@@ -64,15 +61,10 @@ class UkfNode(FlexarmNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("ukf", namespace=DEFAULT_NAMESPACE, **kwargs)
         self.exit_code = 0
-        defaults = load_defaults()
-        values = {}
-        for key, default in defaults.items():
-            values[key] = self.declare_parameter(key, default, _DYNAMIC).value
+        values = self.declare_table(TABLE)  # core/parameters.py: type, default, unit, rule per key
         unknown = self.undeclared_parameters()
         if unknown:
-            raise ParameterError(
-                unknown[0], f"unknown parameter of node ukf (not declared; known: {', '.join(defaults)})"
-            )
+            raise ParameterError(unknown[0], TABLE.unknown_message(unknown[0]))
         self.settings = parse_settings(values)  # ParameterError names the key
         s = self.settings
         self.estimator = build_estimator(s)

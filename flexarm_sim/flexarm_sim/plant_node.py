@@ -79,12 +79,14 @@ from flexarm_sim.plant_config import (  # the node's parameter API (re-exported 
     EXIT_OK,
     EXIT_OUT_OF_RANGE,
     EXIT_SIMULATION_ERROR,
+    TABLE,
     ConfigError,
     PlantConfig,
     build_plant,
     check_config,
     link_reach,
 )
+from flexarm_sim.plant_parameters import ARM_PARAMETERS
 from flexarm_sim.ros_common import (
     DATA_QOS,
     DEFAULT_NAMESPACE,
@@ -124,21 +126,21 @@ class PlantNode(FlexarmNode):
     # --- configuration ---------------------------------------------------------
 
     def _read_parameters(self) -> PlantConfig:
-        dyn = ParameterDescriptor(dynamic_typing=True)
-        values = {}
-        for name, default in DEFAULTS.items():
-            values[name] = self.declare_parameter(name, default, dyn).value
+        values = self.declare_table(TABLE)  # plant_parameters.py: type, default, unit, rule per key
         arm: dict[str, Any] = {}
         for f in dataclasses.fields(ArmParams):
             if f.name in _ARM_KEYS_SET_ELSEWHERE:
                 continue
-            p = self.declare_parameter(ARM_PREFIX + f.name, None, dyn)
+            unit, text = ARM_PARAMETERS.get(f.name, ("", ""))
+            desc = ParameterDescriptor(
+                description=f"{text} [{unit}]; unset: arm_params.yaml", dynamic_typing=True, read_only=True
+            )
+            p = self.declare_parameter(ARM_PREFIX + f.name, None, desc)
             if p.value is not None:
                 arm[f.name] = p.value
         unknown = self.undeclared_parameters()
         if unknown:
-            known = ", ".join(DEFAULTS)
-            raise ConfigError(unknown[0], f"unknown parameter of node plant (known: {known}, arm.*)")
+            raise ConfigError(unknown[0], TABLE.unknown_message(unknown[0]))
         return check_config(values, arm)
 
     def _setup_core(self) -> None:

@@ -193,6 +193,52 @@ class FlexarmNode(Node):
         declared = set(getattr(self, "_parameters", {}) or {}) | {"use_sim_time"}
         return sorted(n for n in given - declared if not n.startswith("qos_overrides."))
 
+    def declare_table(self, table: Any) -> dict[str, Any]:
+        """Declare every parameter of a ``ParameterTable``; return ``{name: given value}`` unchecked.
+
+        Each is declared with its default and a ``ParameterDescriptor`` filled from the table
+        (description with the unit, ``additional_constraints``, range) and ``read_only`` (the
+        nodes read their parameters once, at start-up: ``ros2 param set`` is refused instead
+        of silently doing nothing). ``dynamic_typing`` stays on so that an ``int`` given for a
+        ``double`` reaches the table's own check, which names the key; a value rclpy refuses
+        at declaration (out of the descriptor's range) is checked by the table the same way.
+        Call ``table.validate`` on the result, then :meth:`undeclared_parameters`.
+        """
+        from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+
+        values: dict[str, Any] = {}
+        overrides = getattr(self, "_parameter_overrides", {}) or {}
+        for p in table:
+            given = overrides.get(p.name)
+            if given is not None:  # the table's message for a value rclpy would refuse
+                table.check(p.name, given.value)
+            try:
+                param = self.declare_parameter(p.name, p.default, parameter_descriptor(p))
+            except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+                raise table.error(p.name, str(exc)) from None
+            values[p.name] = param.value
+        return values
+
+
+def parameter_descriptor(param: Any, read_only: bool = True) -> Any:
+    """The ``rcl_interfaces/ParameterDescriptor`` of a table entry (``core.parameter_table.Param``)."""
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+    f = param.descriptor_fields()
+    d = ParameterDescriptor(
+        description=f["description"],
+        additional_constraints=f["additional_constraints"],
+        dynamic_typing=True,
+        read_only=read_only,
+    )
+    if "floating_point_range" in f:
+        lo, hi = f["floating_point_range"]
+        d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+    if "integer_range" in f:
+        lo, hi = f["integer_range"]
+        d.integer_range = [IntegerRange(from_value=lo, to_value=hi, step=0)]
+    return d
+
 
 def spin_until_done(executor: Any, nodes: Sequence[Any], poll_s: float = 0.1) -> None:
     """Spin ``executor`` until rclpy shuts down or any node sets ``node.done = True``.

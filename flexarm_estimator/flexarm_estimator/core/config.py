@@ -8,28 +8,28 @@ turns validated settings into the model, the filter and the detectors.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
+from flexarm_sim.core.parameter_table import ParameterTable
 from flexarm_sim.core.params import ParameterError as _FlexarmParameterError
 from flexarm_sim.core.params import flatten_parameters
-from flexarm_sim.core.simulation import PROCESS_NOISE_STATES
 
-from .detectors import METHODS, CollisionMonitor, nis_threshold
+from .detectors import CollisionMonitor, nis_threshold
 from .estimator import CollisionEstimator
 from .isolation import ImpactIsolator
-from .ukf import UPDATE_POINTS, FlexArmUKF
+from .parameters import EVENT_COV_DEFAULTS, P0_UNITS, UKF_PARAMETERS
+from .ukf import FlexArmUKF
 
 #: The package's default parameter file (source tree; installed as share/flexarm_estimator/config).
 DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "config" / "ukf.yaml"
 
 #: Blocks of the initial covariance P0 (diagonal, per state group of eq. 11).
-P0_KEYS = ("modal_velocity", "modal_displacement", "joint_rate", "joint_angle")
-EVENT_COV_KEYS = ("modal_velocity", "joint_rate")
+P0_KEYS = tuple(P0_UNITS)
+EVENT_COV_KEYS = tuple(EVENT_COV_DEFAULTS)
 
 
 class ParameterError(_FlexarmParameterError):
@@ -39,6 +39,10 @@ class ParameterError(_FlexarmParameterError):
         ValueError.__init__(self, f"parameter '{key}': {message}")
         self.key = key
         self.message = message
+
+
+#: The ukf node's declared parameters (type, default, unit, rule, description: parameters.py).
+TABLE = ParameterTable("ukf", UKF_PARAMETERS, ParameterError)
 
 
 def config_path() -> Path:
@@ -55,65 +59,16 @@ def config_path() -> Path:
 
 
 def load_defaults(path: Path | str | None = None) -> dict[str, Any]:
-    """Flat (dotted) defaults of the ``ukf`` node from its parameter file (``/**/ukf: ros__parameters``)."""
-    p = Path(path) if path is not None else config_path()
+    """Flat (dotted) defaults of the ``ukf`` node: the table's, or a parameter file's (``/**/ukf``)."""
+    if path is None:
+        return TABLE.defaults()
+    p = Path(path)
     doc = yaml.safe_load(p.read_text())
     try:
         params = doc["/**/ukf"]["ros__parameters"]
     except (KeyError, TypeError) as exc:
         raise ParameterError("ros__parameters", f"{p} has no '/**/ukf: ros__parameters' block") from exc
     return flatten_parameters(params)
-
-
-def _number(key: str, v: Any) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise ParameterError(key, f"expected a number, got {v!r}")
-    v = float(v)
-    if not math.isfinite(v):
-        raise ParameterError(key, f"must be finite, got {v}")
-    return v
-
-
-def _positive(key: str, v: Any) -> float:
-    v = _number(key, v)
-    if v <= 0.0:
-        raise ParameterError(key, f"must be positive, got {v}")
-    return v
-
-
-def _at_least_one(key: str, v: Any) -> float:
-    x = _number(key, v)
-    if x < 1.0:
-        raise ParameterError(key, f"must be >= 1, got {v!r}")
-    return x
-
-
-def _integer(key: str, v: Any, minimum: int | None = None) -> int:
-    if isinstance(v, bool) or not isinstance(v, int | float) or int(v) != v:
-        raise ParameterError(key, f"expected an integer, got {v!r}")
-    v = int(v)
-    if minimum is not None and v < minimum:
-        raise ParameterError(key, f"must be at least {minimum}, got {v}")
-    return v
-
-
-def _nonnegative(key: str, v: Any) -> float:
-    x = _number(key, v)
-    if x < 0.0:
-        raise ParameterError(key, f"must be >= 0, got {v!r}")
-    return x
-
-
-def _boolean(key: str, v: Any) -> bool:
-    if not isinstance(v, bool):
-        raise ParameterError(key, f"expected true or false, got {v!r}")
-    return v
-
-
-def _choice(key: str, v: Any, choices: tuple[str, ...]) -> str:
-    if v not in choices:
-        raise ParameterError(key, f"expected one of {', '.join(choices)}, got {v!r}")
-    return str(v)
 
 
 @dataclass(frozen=True)
@@ -155,83 +110,29 @@ class UkfSettings:
 
 
 def parse_settings(values: dict[str, Any]) -> UkfSettings:
-    """Validate a flat parameter dict (defaults merged with overrides); ParameterError names the key."""
-    known = (
-        {f"initial_covariance.{k}" for k in P0_KEYS}
-        | {f"event_covariance.{k}" for k in EVENT_COV_KEYS}
-        | {f for f in UkfSettings.__dataclass_fields__ if f not in ("initial_covariance", "event_covariance")}
-    )
-    for key in values:
-        if key not in known:
-            raise ParameterError(key, "unknown parameter")
-    for key in known:
-        if key not in values:
-            raise ParameterError(key, "missing (no default in ukf.yaml)")
-    v = values
-    modes = _integer("modes", v["modes"], 1)
+    """Validate a flat parameter dict (missing keys take the table's defaults); ParameterError names the key.
+
+    Each value is checked by its entry of :data:`TABLE` (type, range, choices; unknown keys
+    refused), then the rules across keys below.
+    """
+    v = TABLE.validate(values)
+    modes = v["modes"]
     n = 4 * modes + 4
-    kappa = _integer("kappa", v["kappa"])
-    if n + kappa <= 0:
-        raise ParameterError("kappa", f"4N + 4 + kappa must be positive, got {n} + {kappa}")
-    W = _number("process_noise_intensity", v["process_noise_intensity"])
-    if W < 0.0:
-        raise ParameterError("process_noise_intensity", f"must be >= 0, got {W}")
+    if n + v["kappa"] <= 0:
+        raise ParameterError("kappa", f"4N + 4 + kappa must be positive, got {n} + {v['kappa']}")
     init = v["initial_state"]
-    if not isinstance(init, list | tuple):
-        raise ParameterError("initial_state", f"expected a list of {n} numbers or [], got {init!r}")
-    init = tuple(_number("initial_state", x) for x in init)
     if init and len(init) != n:
         raise ParameterError(
             "initial_state", f"expected {n} values (4N + 4 with N = {modes}) or [], got {len(init)}"
         )
     afile = v["arm_params_file"]
-    if not isinstance(afile, str):
-        raise ParameterError("arm_params_file", f"expected a path or '', got {afile!r}")
     if afile and not Path(afile).is_file():
         raise ParameterError("arm_params_file", f"no such file: {afile}")
-    p_fa = _number("nis_false_alarm_probability", v["nis_false_alarm_probability"])
-    if not 0.0 < p_fa < 1.0:
-        raise ParameterError("nis_false_alarm_probability", f"must be in (0, 1), got {p_fa}")
-    nis_thr = _number("nis_threshold", v["nis_threshold"])
-    if nis_thr < 0.0:
-        raise ParameterError(
-            "nis_threshold", f"must be > 0 (or 0: from the false-alarm probability), got {nis_thr}"
-        )
-    return UkfSettings(
-        modes=modes,
-        dt=_positive("dt", v["dt"]),
-        arm_params_file=afile,
-        kappa=kappa,
-        update_points=_choice("update_points", v["update_points"], UPDATE_POINTS),
-        process_noise_intensity=W,
-        process_noise_states=_choice("process_noise_states", v["process_noise_states"], PROCESS_NOISE_STATES),
-        observation_noise=_positive("observation_noise", v["observation_noise"]),
-        strain_model_error=_nonnegative("strain_model_error", v["strain_model_error"]),
-        strain_model_error_after_event=_nonnegative(
-            "strain_model_error_after_event", v["strain_model_error_after_event"]
-        ),
-        initial_theta1=_number("initial_theta1", v["initial_theta1"]),
-        initial_theta2=_number("initial_theta2", v["initial_theta2"]),
-        initial_state=init,
-        initial_covariance={
-            k: _positive(f"initial_covariance.{k}", v[f"initial_covariance.{k}"]) for k in P0_KEYS
-        },
-        detector=_choice("detector", v["detector"], METHODS),
-        paper_threshold=_positive("paper_threshold", v["paper_threshold"]),
-        nis_false_alarm_probability=p_fa,
-        nis_threshold=nis_thr,
-        rearm_time=_positive("rearm_time", v["rearm_time"]),
-        isolation=_boolean("isolation", v["isolation"]),
-        isolation_window=_nonnegative("isolation_window", v["isolation_window"]),
-        event_covariance={
-            k: _nonnegative(f"event_covariance.{k}", v[f"event_covariance.{k}"]) for k in EVENT_COV_KEYS
-        },
-        reopen_while_detected=_boolean("reopen_while_detected", v["reopen_while_detected"]),
-        reopen_quiet_time=_positive("reopen_quiet_time", v["reopen_quiet_time"]),
-        reopen_factor=_at_least_one("reopen_factor", v["reopen_factor"]),
-        max_gap=_integer("max_gap", v["max_gap"], 1),
-        log_throttle_period=_positive("log_throttle_period", v["log_throttle_period"]),
-    )
+    blocks = {"initial_covariance": P0_KEYS, "event_covariance": EVENT_COV_KEYS}
+    flat = {k: x for k, x in v.items() if "." not in k}
+    for group, keys in blocks.items():
+        flat[group] = {k: v[f"{group}.{k}"] for k in keys}
+    return UkfSettings(**flat)
 
 
 def initial_covariance(s: UkfSettings) -> np.ndarray:
@@ -359,6 +260,7 @@ def build_estimator(s: UkfSettings, model: Any = None) -> CollisionEstimator:
 
 
 __all__ = [
+    "TABLE",
     "ParameterError",
     "UkfSettings",
     "build_estimator",

@@ -1,13 +1,13 @@
 # Copyright 2026 flexarm developers
 # SPDX-License-Identifier: Apache-2.0
-"""``flexarm`` command line: launch, run (offline), campaign, record, replay, plot, info."""
+"""``flexarm`` command line: launch, run (offline), campaign, params, record, replay, plot, info."""
 
 from __future__ import annotations
 
 import argparse
 import sys
 
-from flexarm_launch import campaign, launch, runner
+from flexarm_launch import campaign, launch, params, runner
 from flexarm_sim import exit_codes
 
 
@@ -35,6 +35,7 @@ def main(argv: list[str] | None = None) -> int:
     launch.add_parser(sub)
     runner.add_parser(sub)
     campaign.add_parser(sub)
+    params.add_parser(sub)
     for name, (_, helptext) in FORWARDED.items():
         sub.add_parser(name, help=helptext, add_help=False)
     args = parser.parse_args(argv)

@@ -5,14 +5,15 @@
 The checks are the nodes' own, applied to the parameters the launcher would write to the
 parameter file (:func:`flexarm_launch.launch.node_parameters`):
 
-* plant: the declared names (``flexarm_sim.plant_config.DEFAULTS`` and ``arm.<ArmParams field>``,
-  as the plant node refuses any other), ``check_config`` and the arm overrides as
-  ``build_plant`` reads them (``load_params``);
-* ukf: ``flexarm_estimator.core.config.parse_settings({**load_defaults(), **params})`` (refuses
-  unknown keys itself);
-* smc: the names of ``flexarm_controller.core.config.load_defaults()`` (the smc node declares only
-  those and would silently ignore a typo) and ``validate({**load_defaults(), **params})``;
-* recorder: only the keys of :data:`RECORDER_PARAMETERS` (the recorder's options it maps to).
+* plant: the declared names (the table ``flexarm_sim.plant_config.TABLE`` and
+  ``arm.<ArmParams field>``, as the plant node refuses any other), ``check_config`` and the arm
+  overrides as ``build_plant`` reads them (``load_params``);
+* ukf: ``flexarm_estimator.core.config.parse_settings(params)``;
+* smc: ``flexarm_controller.core.config.validate(params)``;
+
+each of which checks every value against the node's parameter table (type, range, choices;
+unknown keys refused with a close match suggested) and then its rules across keys;
+* recorder: only the keys of :data:`RECORDER_TABLE` (the recorder's options they map to).
 
 :func:`check_parameters` raises :class:`PreflightError` whose message names
 ``parameters.<node>.<key>``; :func:`build_cores` returns what ``runner.build_graph`` builds.
@@ -24,16 +25,33 @@ import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
+from flexarm_sim.core.parameter_table import Param, ParameterTable
 from flexarm_sim.core.params import ParameterError
 
-#: ``parameters.recorder`` keys the launcher passes to the recorder: key -> (type, CLI option).
-RECORDER_PARAMETERS: dict[str, tuple[type, str]] = {
-    "chunk_size": (int, "--chunk-size"),
-    "flush_interval": (float, "--flush-interval"),
-    "poll_interval": (float, "--poll-interval"),
-    "depth": (int, "--depth"),
-    "log_time": (str, "--log-time"),
-}
+#: ``parameters.recorder`` keys the launcher passes to the recorder (flexarm_tools/recorder.py options).
+RECORDER_TABLE = ParameterTable(
+    "recorder",
+    (
+        Param("chunk_size", "int", 32 * 1024, "bytes per MCAP chunk", "B", gt=0),
+        Param(
+            "flush_interval",
+            "double",
+            0.01,
+            "flush a partial chunk after this long (bounds a crash's loss)",
+            "s",
+            ge=0.0,
+        ),
+        Param("poll_interval", "double", 0.01, "time between takes of the polled subscriptions", "s", gt=0.0),
+        Param("depth", "int", 0, "subscription queue depth; 0: keep all", ge=0),
+        Param(
+            "log_time",
+            "string",
+            "stamp",
+            "what an MCAP message's log_time is: the header stamp or the receive time",
+            one_of=("stamp", "receive"),
+        ),
+    ),
+)
 
 
 class PreflightError(ParameterError):
@@ -60,12 +78,12 @@ def plant_known_keys() -> set[str]:
 def check_plant(params: Mapping[str, Any]) -> Any:
     """Return the plant's ``PlantConfig``; PreflightError names a bad key."""
     from flexarm_sim.core.params import ParameterError, load_params
-    from flexarm_sim.plant_config import _ARM_KEYS_SET_ELSEWHERE, ARM_PREFIX, ConfigError, check_config
+    from flexarm_sim.plant_config import ARM_PREFIX, TABLE, ConfigError, arm_key_name, check_config
 
     known = plant_known_keys()
     for key in params:
         if key not in known:
-            raise PreflightError("plant", key, "unknown parameter of node plant")
+            raise PreflightError("plant", key, TABLE.unknown_message(key))
     values = {k: v for k, v in params.items() if not k.startswith(ARM_PREFIX)}
     arm = {k[len(ARM_PREFIX) :]: v for k, v in params.items() if k.startswith(ARM_PREFIX)}
     try:
@@ -77,14 +95,7 @@ def check_plant(params: Mapping[str, Any]) -> Any:
     try:  # what build_plant reads (without building the model)
         load_params(cfg.params_file or None, overrides=overrides)
     except ParameterError as exc:
-        key = getattr(exc, "key", "") or "arm"
-        if key in _ARM_KEYS_SET_ELSEWHERE:
-            name = _ARM_KEYS_SET_ELSEWHERE[key]
-        elif key == "file":
-            name = "params_file"
-        else:
-            name = ARM_PREFIX + key
-        raise PreflightError("plant", name, exc.message) from None
+        raise PreflightError("plant", arm_key_name(exc.key), exc.message) from None
     return cfg
 
 
@@ -93,7 +104,7 @@ def check_ukf(params: Mapping[str, Any]) -> Any:
     from flexarm_estimator.core import config as ecfg
 
     try:
-        return ecfg.parse_settings({**ecfg.load_defaults(), **params})
+        return ecfg.parse_settings(dict(params))  # the table's defaults for the rest
     except ecfg.ParameterError as exc:
         raise PreflightError("ukf", exc.key, exc.message) from None
 
@@ -102,42 +113,20 @@ def check_smc(params: Mapping[str, Any]) -> Any:
     """Return the smc's ``ControllerConfig``; PreflightError names a bad key."""
     from flexarm_controller.core import config as ccfg
 
-    defaults = ccfg.load_defaults()
-    for key in params:
-        if key not in defaults:
-            raise PreflightError("smc", key, "unknown parameter of node smc")
-    try:
-        return ccfg.validate({**defaults, **params})
+    try:  # the table refuses unknown keys itself
+        return ccfg.validate(dict(params))
     except ccfg.ConfigError as exc:
         raise PreflightError("smc", exc.key, exc.message) from None
 
 
 def check_recorder(params: Mapping[str, Any]) -> list[str]:
     """Return the recorder options of ``parameters.recorder``; PreflightError names a bad key."""
-    argv: list[str] = []
-    for key, value in params.items():
-        if key not in RECORDER_PARAMETERS:
-            raise PreflightError(
-                "recorder",
-                key,
-                f"unknown parameter of the recorder (known: {', '.join(RECORDER_PARAMETERS)})",
-            )
-        typ, opt = RECORDER_PARAMETERS[key]
-        ok = (
-            isinstance(value, typ) and not isinstance(value, bool)
-            if typ is not float
-            else isinstance(value, int | float) and not isinstance(value, bool)
-        )
-        if not ok:
-            raise PreflightError("recorder", key, f"must be a {typ.__name__}, got {value!r}")
-        if key == "log_time" and value not in ("stamp", "receive"):
-            raise PreflightError("recorder", key, f"must be stamp or receive, got {value!r}")
-        if key in ("chunk_size", "poll_interval") and value <= 0:
-            raise PreflightError("recorder", key, f"must be > 0, got {value!r}")
-        if key in ("depth", "flush_interval") and value < 0:
-            raise PreflightError("recorder", key, f"must be >= 0, got {value!r}")
-        argv += [opt, str(value)]
-    return argv
+    try:
+        for key, value in params.items():
+            RECORDER_TABLE.check(key, value)
+    except ParameterError as exc:
+        raise PreflightError("recorder", exc.key, exc.message) from None
+    return [x for key, value in params.items() for x in ("--" + key.replace("_", "-"), str(value))]
 
 
 def check_parameters(
