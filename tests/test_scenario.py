@@ -104,6 +104,9 @@ def test_invalid_values_name_the_key(sets, key):
     with pytest.raises(ScenarioError) as err:
         load(resolve_scenario("paper_collision"), sets)
     assert str(err.value).startswith(key), str(err.value)
+    # the key at fault is an attribute (no parsing of the text); the key is the deepest one named
+    assert key.startswith(err.value.key) or err.value.key.startswith(key), (err.value.key, key)
+    assert str(err.value) == f"{err.value.key}: {err.value.message}"
 
 
 def test_bad_files_are_reported(tmp_path):
@@ -181,3 +184,4 @@ def test_bad_truth_names_the_key(sets, key):
     with pytest.raises(ScenarioError) as err:
         load(resolve_scenario("paper_collision"), sets)
     assert str(err.value).startswith(key), str(err.value)
+    assert err.value.key == key

@@ -124,9 +124,8 @@ def check_config(values: dict[str, Any], arm_overrides: dict[str, Any] | None = 
                 stiffness=out["obstacle_stiffness"],
                 damping=out["obstacle_damping"],
             )
-        except ValueError as exc:
-            field, _, message = str(exc).partition(": ")  # the core's "radius: ..." -> obstacle_radius
-            raise ConfigError(f"obstacle_{field}", message) from None
+        except ParameterError as exc:  # the core's "radius" -> obstacle_radius
+            raise ConfigError(f"obstacle_{exc.key}", exc.message) from None
     if out["collision_link"]:
         if out["collision_time"] < 0 or out["collision_time"] > duration:
             raise ConfigError(

@@ -45,6 +45,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .model import External, FlexArmModel
 from .modes import ModeSet
+from .params import ParameterError
 
 __all__ = ["Contact", "ContactModel", "ContactPlan", "ContactResult", "Obstacle"]
 
@@ -54,12 +55,15 @@ _MAX_ITER = 60
 
 
 def finite_number(name: str, value: object) -> float:
-    """``value`` as a finite float; ValueError naming ``name`` otherwise (bools are not numbers)."""
+    """``value`` as a finite float; ParameterError (a ValueError) with ``.key = name`` otherwise.
+
+    Bools are not numbers.
+    """
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise ValueError(f"{name}: must be a number, got {value!r}")
+        raise ParameterError(name, f"must be a number, got {value!r}")
     x = float(value)
     if not math.isfinite(x):
-        raise ValueError(f"{name}: must be finite, got {value!r}")
+        raise ParameterError(name, f"must be finite, got {value!r}")
     return x
 
 
@@ -102,13 +106,13 @@ class Obstacle:
         for f in fields(self):
             object.__setattr__(self, f.name, finite_number(f.name, getattr(self, f.name)))
         if self.radius <= 0.0:
-            raise ValueError(f"radius: must be > 0, got {self.radius:g}")
+            raise ParameterError("radius", f"must be > 0, got {self.radius:g}")
         if self.stiffness <= 0.0:
-            raise ValueError(f"stiffness: must be > 0, got {self.stiffness:g}")
+            raise ParameterError("stiffness", f"must be > 0, got {self.stiffness:g}")
         if self.damping < 0.0:
-            raise ValueError(f"damping: must be >= 0, got {self.damping:g}")
+            raise ParameterError("damping", f"must be >= 0, got {self.damping:g}")
         if self.exponent < 1.0:
-            raise ValueError(f"exponent: must be >= 1, got {self.exponent:g}")
+            raise ParameterError("exponent", f"must be >= 1, got {self.exponent:g}")
 
     def normal_force(self, penetration: float, rate: float) -> float:
         """Hunt-Crossley force (N) at penetration delta (m) and rate delta_dot (m/s); 0 if delta <= 0."""

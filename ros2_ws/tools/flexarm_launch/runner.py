@@ -259,7 +259,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         sc = load(resolve_scenario(args.scenario), args.set or [])
         if sc["mode"] != "lockstep":
-            raise ScenarioError("mode: flexarm run is the lockstep graph without middleware (use lockstep)")
+            raise ScenarioError("mode", "flexarm run is the lockstep graph without middleware (use lockstep)")
     except ScenarioError as exc:
         print(f"flexarm run: invalid scenario: {exc}", file=sys.stderr)
         return exit_codes.BAD_PARAMETER

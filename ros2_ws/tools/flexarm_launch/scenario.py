@@ -17,10 +17,14 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from flexarm_sim.core.params import ParameterError
 
 
-class ScenarioError(ValueError):
-    """A scenario is invalid; the message starts with the dotted key at fault."""
+class ScenarioError(ParameterError):
+    """A scenario is invalid; ``key`` is the dotted key at fault (or the file), ``message`` says why.
+
+    flexarm_sim's ParameterError: ``str()`` is ``"key: message"``.
+    """
 
 
 _NUMBER = (int, float)
@@ -131,24 +135,25 @@ def _merge(base: dict[str, Any], over: dict[str, Any], path: str = "") -> dict[s
         if key not in base:
             if dotted == "detector.threshold":
                 raise ScenarioError(
-                    "detector.threshold: replaced by detector.paper_threshold (epsilon of eq. 36) and "
-                    "detector.nis_threshold (null: from false_alarm_probability), one per method"
+                    "detector.threshold",
+                    "replaced by detector.paper_threshold (epsilon of eq. 36) and "
+                    "detector.nis_threshold (null: from false_alarm_probability), one per method",
                 )
-            raise ScenarioError(f"{dotted}: unknown key (allowed: {', '.join(sorted(base))})")
+            raise ScenarioError(f"{dotted}", f"unknown key (allowed: {', '.join(sorted(base))})")
         if key == "collision":
             if value is None:
                 out[key] = None
             elif isinstance(value, dict):
                 out[key] = _merge(COLLISION_KEYS, value, dotted + ".")
             else:
-                raise ScenarioError(f"{dotted}: must be a mapping {{link, position, time, impulse}} or null")
+                raise ScenarioError(f"{dotted}", "must be a mapping {link, position, time, impulse} or null")
         elif key == "obstacle":
             if value is None:
                 out[key] = None
             elif isinstance(value, dict):
                 out[key] = _merge(obstacle_defaults(), value, dotted + ".")
             else:
-                raise ScenarioError(f"{dotted}: must be a mapping {{{', '.join(OBSTACLE_KEYS)}}} or null")
+                raise ScenarioError(f"{dotted}", f"must be a mapping {{{', '.join(OBSTACLE_KEYS)}}} or null")
         elif key == "truth":
             if value is None:
                 out[key] = None
@@ -156,23 +161,23 @@ def _merge(base: dict[str, Any], over: dict[str, Any], path: str = "") -> dict[s
                 merged = _merge(TRUTH_KEYS, {k: v for k, v in value.items() if k != "perturb"}, dotted + ".")
                 pert = value.get("perturb", {})
                 if not isinstance(pert, dict):
-                    raise ScenarioError(f"{dotted}.perturb: must be a mapping of arm parameter -> fraction")
+                    raise ScenarioError(f"{dotted}.perturb", "must be a mapping of arm parameter -> fraction")
                 merged["perturb"] = dict(pert)
                 out[key] = merged
             else:
-                raise ScenarioError(f"{dotted}: must be a mapping {{modes, substeps, perturb}} or null")
+                raise ScenarioError(f"{dotted}", "must be a mapping {modes, substeps, perturb} or null")
         elif key == "parameters":
             if not isinstance(value, dict):
-                raise ScenarioError(f"{dotted}: must be a mapping of node name -> parameters")
+                raise ScenarioError(f"{dotted}", "must be a mapping of node name -> parameters")
             for node, params in value.items():
                 if node not in base[key]:
-                    raise ScenarioError(f"{dotted}.{node}: unknown node (allowed: {', '.join(base[key])})")
+                    raise ScenarioError(f"{dotted}.{node}", f"unknown node (allowed: {', '.join(base[key])})")
                 if not isinstance(params, dict):
-                    raise ScenarioError(f"{dotted}.{node}: must be a mapping of parameter -> value")
+                    raise ScenarioError(f"{dotted}.{node}", "must be a mapping of parameter -> value")
                 out[key][node] = dict(params)
         elif isinstance(base[key], dict):
             if not isinstance(value, dict):
-                raise ScenarioError(f"{dotted}: must be a mapping")
+                raise ScenarioError(f"{dotted}", "must be a mapping")
             out[key] = _merge(base[key], value, dotted + ".")
         else:
             out[key] = value
@@ -182,15 +187,15 @@ def _merge(base: dict[str, Any], over: dict[str, Any], path: str = "") -> dict[s
 def apply_set(data: dict[str, Any], assignment: str) -> dict[str, Any]:
     """Apply one ``--set a.b.c=value`` (value parsed as a YAML scalar) to a raw scenario mapping."""
     if "=" not in assignment:
-        raise ScenarioError(f"--set {assignment!r}: expected key=value")
+        raise ScenarioError(f"--set {assignment!r}", "expected key=value")
     key, raw = assignment.split("=", 1)
     key = key.strip()
     if not key:
-        raise ScenarioError(f"--set {assignment!r}: empty key")
+        raise ScenarioError(f"--set {assignment!r}", "empty key")
     try:
         value = yaml.safe_load(raw) if raw.strip() else None
     except yaml.YAMLError as exc:
-        raise ScenarioError(f"{key}: cannot parse value {raw!r}: {exc}") from None
+        raise ScenarioError(f"{key}", f"cannot parse value {raw!r}: {exc}") from None
     if isinstance(value, str):  # YAML 1.1 reads 1e-6 (no dot) as a string; a user means the number
         try:
             value = float(value) if value.strip().lower() not in ("nan", "inf", "-inf", "infinity") else value
@@ -210,7 +215,7 @@ def apply_set(data: dict[str, Any], assignment: str) -> dict[str, Any]:
                 child = {}
             node[part] = child
         if not isinstance(child, dict):
-            raise ScenarioError(f"{'.'.join(parts[: i + 1])}: is not a mapping, cannot set {key}")
+            raise ScenarioError(".".join(parts[: i + 1]), f"is not a mapping, cannot set {key}")
         node = child
     node[parts[-1]] = value
     return out
@@ -220,27 +225,27 @@ def _num(
     data: dict[str, Any], path: str, value: Any, *, positive: bool = False, minimum: float | None = None
 ) -> float:
     if isinstance(value, bool) or not isinstance(value, _NUMBER) or not math.isfinite(float(value)):
-        raise ScenarioError(f"{path}: must be a finite number, got {value!r}")
+        raise ScenarioError(f"{path}", f"must be a finite number, got {value!r}")
     x = float(value)
     if positive and x <= 0.0:
-        raise ScenarioError(f"{path}: must be > 0, got {value!r}")
+        raise ScenarioError(f"{path}", f"must be > 0, got {value!r}")
     if minimum is not None and x < minimum:
-        raise ScenarioError(f"{path}: must be >= {minimum}, got {value!r}")
+        raise ScenarioError(f"{path}", f"must be >= {minimum}, got {value!r}")
     return x
 
 
 def _int(path: str, value: Any, lo: int, hi: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
-        raise ScenarioError(f"{path}: must be an integer, got {value!r}")
+        raise ScenarioError(f"{path}", f"must be an integer, got {value!r}")
     if value < lo or (hi is not None and value > hi):
         rng = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
-        raise ScenarioError(f"{path}: must be {rng}, got {value!r}")
+        raise ScenarioError(f"{path}", f"must be {rng}, got {value!r}")
     return value
 
 
 def _bool(path: str, value: Any) -> bool:
     if not isinstance(value, bool):
-        raise ScenarioError(f"{path}: must be true or false, got {value!r}")
+        raise ScenarioError(f"{path}", f"must be true or false, got {value!r}")
     return value
 
 
@@ -255,22 +260,22 @@ def link_extents() -> tuple[float, float]:
 def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     """Fill defaults and check every key; raise ScenarioError naming the key at fault."""
     if not isinstance(data, dict):
-        raise ScenarioError(f"{source}: a scenario must be a YAML mapping")
+        raise ScenarioError(f"{source}", "a scenario must be a YAML mapping")
     d = _merge(DEFAULTS, data)
     if not isinstance(d["name"], str) or not d["name"]:
-        raise ScenarioError(f"name: must be a non-empty string, got {d['name']!r}")
+        raise ScenarioError("name", f"must be a non-empty string, got {d['name']!r}")
     duration = _num(d, "duration", d["duration"], positive=True)
     dt = _num(d, "dt", d["dt"], positive=True)
     if dt > 0.1:
-        raise ScenarioError(f"dt: {dt} s is not a plausible sample period (expected ~1e-3 s)")
+        raise ScenarioError("dt", f"{dt} s is not a plausible sample period (expected ~1e-3 s)")
     if duration < dt:
-        raise ScenarioError(f"duration: must be at least one sample period dt = {dt} s, got {duration}")
+        raise ScenarioError("duration", f"must be at least one sample period dt = {dt} s, got {duration}")
     ratio = duration / dt
     if abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio):
-        raise ScenarioError(f"duration: must be a whole number of samples dt = {dt} s, got {duration}")
+        raise ScenarioError("duration", f"must be a whole number of samples dt = {dt} s, got {duration}")
     _int("modes", d["modes"], 1, 12)
     if d["mode"] not in MODES:
-        raise ScenarioError(f"mode: must be one of {', '.join(MODES)}, got {d['mode']!r}")
+        raise ScenarioError("mode", f"must be one of {', '.join(MODES)}, got {d['mode']!r}")
     _int("seed", d["seed"], 0)
     for k in ("theta1", "theta2"):
         _num(d, f"initial_state.{k}", d["initial_state"][k])
@@ -278,7 +283,7 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     _num(d, "trajectory.move_time", d["trajectory"]["move_time"], positive=True)
     L1, L2 = link_extents()
     if D > L1 + L2:
-        raise ScenarioError(f"trajectory.D: {D} m is beyond the arm's reach L1 + L2 = {L1 + L2:.3f} m")
+        raise ScenarioError("trajectory.D", f"{D} m is beyond the arm's reach L1 + L2 = {L1 + L2:.3f} m")
     c = d["collision"]
     if c is not None:
         link = _int("collision.link", c["link"], 1, 2)
@@ -286,27 +291,27 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
         reach = (L1, L2)[link - 1]
         if pos > reach:
             raise ScenarioError(
-                f"collision.position: {pos} m is beyond link {link} (length l + h = {reach:.3f} m)"
+                "collision.position", f"{pos} m is beyond link {link} (length l + h = {reach:.3f} m)"
             )
         t_c = _num(d, "collision.time", c["time"], minimum=0.0)
         if t_c > duration:
             raise ScenarioError(
-                f"collision.time: {t_c} s is after the end of the run (duration {duration} s)"
+                "collision.time", f"{t_c} s is after the end of the run (duration {duration} s)"
             )
         _num(d, "collision.impulse", c["impulse"])
     ob = d["obstacle"]
     if ob is not None:
         for k in ("x", "y"):
             if ob[k] is None:
-                raise ScenarioError(f"obstacle.{k}: the post's centre is required (m, base frame)")
+                raise ScenarioError(f"obstacle.{k}", "the post's centre is required (m, base frame)")
             _num(d, f"obstacle.{k}", ob[k])
         _num(d, "obstacle.radius", ob["radius"], positive=True)
         _num(d, "obstacle.stiffness", ob["stiffness"], positive=True)
         _num(d, "obstacle.damping", ob["damping"], minimum=0.0)
         if math.hypot(ob["x"], ob["y"]) - ob["radius"] > L1 + L2:
             raise ScenarioError(
-                f"obstacle: the post at ({ob['x']}, {ob['y']}) m is out of the arm's reach "
-                f"L1 + L2 = {L1 + L2:.3f} m"
+                "obstacle",
+                f"the post at ({ob['x']}, {ob['y']}) m is out of the arm's reach L1 + L2 = {L1 + L2:.3f} m",
             )
     tr = d["truth"]
     if tr is not None:
@@ -319,34 +324,35 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
         for key, f in tr["perturb"].items():
             if key not in FIELD_NAMES or key in ("dt", "n_modes"):
                 raise ScenarioError(
-                    f"truth.perturb.{key}: unknown arm parameter (arm_params.yaml keys; dt and N are "
-                    "the scenario's dt and truth.modes)"
+                    f"truth.perturb.{key}",
+                    "unknown arm parameter (arm_params.yaml keys; dt and N are "
+                    "the scenario's dt and truth.modes)",
                 )
             x = _num(d, f"truth.perturb.{key}", f, minimum=0.0)
             if x >= 1.0:
-                raise ScenarioError(f"truth.perturb.{key}: a fraction in [0, 1), got {f!r}")
+                raise ScenarioError(f"truth.perturb.{key}", f"a fraction in [0, 1), got {f!r}")
     if d["reaction"] not in REACTIONS:
-        raise ScenarioError(f"reaction: must be one of {', '.join(REACTIONS)}, got {d['reaction']!r}")
+        raise ScenarioError("reaction", f"must be one of {', '.join(REACTIONS)}, got {d['reaction']!r}")
     det = d["detector"]
     if det["method"] not in METHODS:
-        raise ScenarioError(f"detector.method: must be one of {', '.join(METHODS)}, got {det['method']!r}")
+        raise ScenarioError("detector.method", f"must be one of {', '.join(METHODS)}, got {det['method']!r}")
     _num(d, "detector.paper_threshold", det["paper_threshold"], positive=True)
     if det["nis_threshold"] is not None:
         _num(d, "detector.nis_threshold", det["nis_threshold"], positive=True)
     p_fa = _num(d, "detector.false_alarm_probability", det["false_alarm_probability"], positive=True)
     if p_fa >= 1.0:
-        raise ScenarioError(f"detector.false_alarm_probability: must be < 1, got {p_fa}")
+        raise ScenarioError("detector.false_alarm_probability", f"must be < 1, got {p_fa}")
     for k in ("process", "observation"):
         _bool(f"noise.{k}", d["noise"][k])
     for node, params in d["parameters"].items():
         for name, value in params.items():
             if not isinstance(name, str) or not name:
-                raise ScenarioError(f"parameters.{node}: parameter names must be strings, got {name!r}")
+                raise ScenarioError(f"parameters.{node}", f"parameter names must be strings, got {name!r}")
             if isinstance(value, dict):
-                raise ScenarioError(f"parameters.{node}.{name}: nested mappings are not ROS parameters")
+                raise ScenarioError(f"parameters.{node}.{name}", "nested mappings are not ROS parameters")
     files = d["parameter_files"]
     if not isinstance(files, list | tuple):
-        raise ScenarioError(f"parameter_files: must be a list of ROS 2 parameter files, got {files!r}")
+        raise ScenarioError("parameter_files", f"must be a list of ROS 2 parameter files, got {files!r}")
     base_dir = Path(source).parent if source and Path(source).is_file() else None
     resolved, file_params = [], {}
     for i, f in enumerate(files):
@@ -360,12 +366,12 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
 
 def _parameter_file(key: str, f: Any, base_dir: Path | None) -> Path:
     if not isinstance(f, str) or not f:
-        raise ScenarioError(f"{key}: must be a file name, got {f!r}")
+        raise ScenarioError(f"{key}", f"must be a file name, got {f!r}")
     p = Path(f).expanduser()
     for cand in (p, *(() if p.is_absolute() or base_dir is None else (base_dir / p,))):
         if cand.is_file():
             return cand.resolve()
-    raise ScenarioError(f"{key}: no such parameter file: {f}")
+    raise ScenarioError(f"{key}", f"no such parameter file: {f}")
 
 
 def read_parameter_file(path: Path, key: str = "parameter file") -> dict[str, dict[str, Any]]:
@@ -379,19 +385,19 @@ def read_parameter_file(path: Path, key: str = "parameter file") -> dict[str, di
     try:
         doc = yaml.safe_load(Path(path).read_text()) or {}
     except yaml.YAMLError as exc:
-        raise ScenarioError(f"{key}: {path} is not valid YAML: {exc}") from None
+        raise ScenarioError(f"{key}", f"{path} is not valid YAML: {exc}") from None
     if not isinstance(doc, dict):
-        raise ScenarioError(f"{key}: {path} must map node names to ros__parameters")
+        raise ScenarioError(f"{key}", f"{path} must map node names to ros__parameters")
     out: dict[str, dict[str, Any]] = {}
     for section, body in doc.items():
         node = str(section).rstrip("/").rsplit("/", 1)[-1]
         if node not in PARAMETER_FILE_NODES:
             raise ScenarioError(
-                f"{key}: {path}: section {section!r} is not one of the nodes "
-                f"{', '.join(PARAMETER_FILE_NODES)}"
+                f"{key}",
+                f"{path}: section {section!r} is not one of the nodes {', '.join(PARAMETER_FILE_NODES)}",
             )
         if not isinstance(body, dict) or not isinstance(body.get("ros__parameters"), dict):
-            raise ScenarioError(f"{key}: {path}: section {section!r} needs a ros__parameters mapping")
+            raise ScenarioError(f"{key}", f"{path}: section {section!r} needs a ros__parameters mapping")
         out.setdefault(node, {}).update(flatten_parameters(body["ros__parameters"]))
     return out
 
@@ -400,13 +406,13 @@ def load(path: str | Path, sets: list[str] | tuple[str, ...] = ()) -> Scenario:
     """Read a scenario YAML file, apply ``--set`` overrides in order, validate."""
     p = Path(path)
     if not p.is_file():
-        raise ScenarioError(f"{path}: no such scenario file")
+        raise ScenarioError(f"{path}", "no such scenario file")
     try:
         raw = yaml.safe_load(p.read_text()) or {}
     except yaml.YAMLError as exc:
-        raise ScenarioError(f"{path}: not valid YAML: {exc}") from None
+        raise ScenarioError(f"{path}", f"not valid YAML: {exc}") from None
     if not isinstance(raw, dict):
-        raise ScenarioError(f"{path}: a scenario must be a YAML mapping")
+        raise ScenarioError(f"{path}", "a scenario must be a YAML mapping")
     for s in sets:
         raw = apply_set(raw, s)
     return validate(raw, source=str(p))
