@@ -33,11 +33,19 @@ Decisions (see ``docs/design.md`` and the package README section of the report):
 * A predict or update whose result is not finite is rolled back (the previous
   estimate is kept) and counted in ``numerical_failures``; the filter never
   holds NaN.
+* ``implementation="compiled"`` (the default where it applies: a flexarm_sim
+  ``FlexArmModel`` with its numba kernels) runs predict and update as compiled
+  calls (``ukf_compiled.py``: sigma points, Cholesky, RK4 of all points, moments,
+  gain, all in numba), with the same arithmetic and the same semantics (repair,
+  roll-back, counters, ``UpdateResult``); ``"python"`` is the numpy/filterpy path.
+  ``test_ukf_compiled.py`` compares both with stock filterpy.
 """
 
 from __future__ import annotations
 
+import functools
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -50,6 +58,11 @@ DEFAULT_KAPPA = 0
 
 #: Where eqs. (27)-(30) take their sigma points from.
 UPDATE_POINTS = ("redraw", "propagated")
+
+_F64 = np.dtype(np.float64)
+
+#: ``FlexArmUKF(implementation=...)``: "auto" = "compiled" where it applies, else "python".
+IMPLEMENTATIONS = ("auto", "compiled", "python")
 
 
 class FilterModel(Protocol):
@@ -121,9 +134,9 @@ def _as_vector(value: Any, size: int, name: str) -> np.ndarray:
 
 
 def _fast_vector(value: Any, size: int, name: str) -> np.ndarray:
-    """``_as_vector`` for the per-sample inputs (cheap finiteness test)."""
-    if type(value) is np.ndarray and value.shape == (size,) and value.dtype == np.float64:
-        if math.isfinite(float(value.sum())):
+    """``_as_vector`` for the per-sample inputs (cheap finiteness test; an overflowing sum: the full one)."""
+    if type(value) is np.ndarray and value.dtype is _F64 and value.shape == (size,):
+        if math.isfinite(sum(value.tolist())):
             return value
     return _as_vector(value, size, name)
 
@@ -146,6 +159,23 @@ def _as_matrix(value: Any, size: int, name: str, *, require_pd: bool = True) -> 
     return arr
 
 
+@functools.cache
+def _compiled_module() -> Any:
+    """``ukf_compiled`` (imported once per process), or None where numba cannot be imported."""
+    try:
+        from . import ukf_compiled
+    except Exception as exc:  # ImportError, or numba refusing this numpy
+        warnings.warn(f"flexarm_estimator: compiled UKF unavailable ({exc}); using numpy", stacklevel=4)
+        return None
+    return ukf_compiled
+
+
+def _compiled_path(ukf: FlexArmUKF) -> Any:
+    """``ukf_compiled.CompiledPath`` for this filter, or None where it does not apply."""
+    mod = _compiled_module()
+    return None if mod is None else mod.CompiledPath.create(ukf)
+
+
 class FlexArmUKF:
     """UKF of eqs. (18)-(33) for the collision-free flexible-arm model (14).
 
@@ -159,6 +189,10 @@ class FlexArmUKF:
     V : observation noise covariance of eq. (29) (default ``model.observation_noise_cov()``).
     update_points : ``"redraw"`` (filterpy, default) or ``"propagated"`` (paper read literally).
     min_eigenvalue : absolute eigenvalue floor of the covariance repair (units of state²).
+    implementation : ``"auto"`` (default: compiled where it applies), ``"compiled"`` (numba
+        kernels of ``ukf_compiled``; FilterError where they do not apply: not a flexarm_sim
+        ``FlexArmModel``, numba unavailable or disabled by FLEXARM_SIM_NO_NUMBA) or ``"python"``
+        (numpy/filterpy). The attribute ``implementation`` says which one runs.
 
     """
 
@@ -173,6 +207,7 @@ class FlexArmUKF:
         *,
         update_points: str = "redraw",
         min_eigenvalue: float = 1e-15,
+        implementation: str = "auto",
     ) -> None:
         self.model = model
         n = int(model.n_state)
@@ -206,6 +241,14 @@ class FlexArmUKF:
         self.P0 = 1e-6 * np.eye(n) if P0 is None else _as_matrix(P0, n, "P0")
         self.covariance_repairs = 0
         self.numerical_failures = 0
+        if implementation not in IMPLEMENTATIONS:
+            raise FilterError(f"implementation: expected one of {IMPLEMENTATIONS}, got {implementation!r}")
+        self._fast = None if implementation == "python" else _compiled_path(self)
+        if implementation == "compiled" and self._fast is None:
+            raise FilterError(
+                "implementation: the compiled UKF does not apply to this model (see the docstring)"
+            )
+        self.implementation = "python" if self._fast is None else "compiled"
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -278,6 +321,8 @@ class FlexArmUKF:
         if self.k < 0:
             raise RuntimeError("predict() before the first sample: k = 0 is update-only")
         f = _fast_vector(f, 2, "f")
+        if self._fast is not None:
+            return self._fast.predict(self, f, dt)  # the same, compiled (ukf_compiled.py)
         sig, self.P = self._sigma_points(self.x, self.P)  # eqs. (18), (20), (22)
         sig_f = self.model.step(sig, f) if dt is None else self.model.step(sig, f, dt)  # eq. (24)
         x = self.Wm @ sig_f  # eq. (25)
@@ -306,6 +351,8 @@ class FlexArmUKF:
         first = self.k < 0
         if not first and not self._has_prior:
             raise RuntimeError("update() twice for the same sample: call predict() first")
+        if self._fast is not None:
+            return self._fast.update(self, y, first)  # the same, compiled (ukf_compiled.py)
         x_prior, P_prior = self.x, self.P
         C = self.C
         if self.update_points == "redraw" or first:
@@ -362,5 +409,13 @@ class FlexArmUKF:
         if self.initialized:
             if f is None:
                 raise FilterError("f: the torque applied over [t_{k-1}, t_k) is required after k = 0")
+            if self._fast is not None:  # predict + update in one compiled call
+                f = _fast_vector(f, 2, "f")
+                try:
+                    y = _fast_vector(y, self.m, "y")
+                except FilterError:
+                    self._fast.predict(self, f, None)  # as predict(f); update(y) would
+                    raise
+                return self._fast.step(self, y, f)
             self.predict(f)
         return self.update(y)
