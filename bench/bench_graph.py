@@ -29,6 +29,13 @@ FLEXARM = ROOT / "ros2_ws" / "bin" / "flexarm"
 SCEN = ROOT / "ros2_ws" / "config" / "scenarios" / "paper_collision.yaml"
 
 
+def emit(**figures: float) -> None:
+    """One ``BENCH_JSON {...}`` line: what ``bench/run_all.py --json`` collects."""
+    import json
+
+    print("BENCH_JSON " + json.dumps(figures), flush=True)
+
+
 def run(extra: list[str], bag: Path) -> tuple[float, str]:
     """Run one launch; return its real-time factor and output."""
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID="45")
@@ -66,6 +73,7 @@ def main() -> int:
 
     floor = measure()
     floor_busy = measure(busy_us=50.0)
+    emit(ring_floor_us=float(floor), ring_floor_busy_us=float(floor_busy))
     print(
         f"{'floor: 3-process ring':32s} {floor:.0f} us per loop with empty callbacks (real-time factor "
         f"<= {1000.0 / floor:.2f} at 1 ms), {floor_busy:.0f} us with 50 us of work per node "
@@ -81,12 +89,21 @@ def main() -> int:
         for label, extra in (("lockstep, separate processes", []), ("lockstep, --compose", ["--compose"])):
             rtf, _ = run(extra, tmp / label.replace(" ", "_").replace(",", ""))
             print(f"{label:32s} real-time factor {rtf:.2f}  (target >= 1 for separate processes)")
+            emit(**{"lockstep_separate_rtf" if not extra else "lockstep_compose_rtf": rtf})
+            if not extra:  # per sample against the ring floor (issue #13: within 1.5x of it)
+                per_sample = 1000.0 / rtf if rtf > 0 else float("nan")
+                print(f"{'':32s} {per_sample:.0f} us per sample = {per_sample / floor:.2f} x the ring floor")
+                emit(
+                    lockstep_separate_us_per_sample=per_sample,
+                    lockstep_separate_vs_ring_floor=per_sample / floor,
+                )
         bag = tmp / "realtime"
         rtf, _ = run(["--mode", "realtime"], bag)
         n, late, missing = last_counters(bag)
         # a sample interval whose new command had not arrived at its deadline is "missing" (the plant
         # held the previous torque); "late" counts commands that arrived after their interval began
         on_time = 1.0 - missing / max(1, n - 1)
+        emit(realtime_separate_on_time_pct=100.0 * on_time)
         print(
             f"{'realtime, separate processes':32s} samples {n}, late {late}, missing {missing}, "
             f"on time {100 * on_time:.2f} %  (target >= 99 %)"

@@ -148,6 +148,13 @@ def per_call_us(fn, n: int) -> float:
     return float(np.median(ts)) * 1e-3
 
 
+def emit(**figures: float) -> None:
+    """One ``BENCH_JSON {...}`` line: what ``bench/run_all.py --json`` collects."""
+    import json
+
+    print("BENCH_JSON " + json.dumps(figures), flush=True)
+
+
 def bench_modes(N: int, K: int, K_stock: int) -> None:
     """Benchmark for N modes per link."""
     model = FlexArmModel(load_params(), n_modes=N)
@@ -191,6 +198,13 @@ def bench_modes(N: int, K: int, K_stock: int) -> None:
         f"  speed-up (median): compiled {med_s / med_c:6.1f} x stock filterpy, "
         f"python {med_s / med_o:6.1f} x; compiled {med_o / med_c:.2f} x python"
     )
+    if N == 2:  # the figures of issue #13 (bench/run_all.py --json)
+        rx, rP, _, _ = diffs(x_comp, P_comp)
+        emit(
+            ukf_step_us_median=float(med_c),
+            ukf_speedup_vs_filterpy=float(med_s / med_c),
+            ukf_max_rel_diff_vs_filterpy=float(max(rx, rP)),
+        )
     for name, (xa, Pa) in (("compiled", (x_comp, P_comp)), ("python", (x_ours, P_ours))):
         rx, rP, ax, aP = diffs(xa, Pa)
         print(

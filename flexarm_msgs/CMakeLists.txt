@@ -14,6 +14,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/StateEstimate.msg"
   "msg/CollisionEvent.msg"
   "msg/ControllerStatus.msg"
+  "msg/LoopStatus.msg"
   "srv/SetSuspend.srv"
   "srv/InjectCollision.srv"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs

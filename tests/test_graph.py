@@ -224,26 +224,37 @@ def test_replay_drives_the_estimator_like_the_simulator(collision_run, tmp_path)
     live_k = round(stamp_s(live["/flexarm/collision"][0][1]) * 1000)
     domain = next(_domain)
     bag2 = tmp_path / "replayed"
-    launcher = subprocess.Popen(
-        [
-            sys.executable,
-            str(FLEXARM),
-            "launch",
-            str(SCEN / "paper_collision.yaml"),
-            "--no-sim",
-            "--record",
-            str(bag2),
-            "--idle-timeout",
-            "3",
-        ],
-        env=_env(domain),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )
+    log = tmp_path / "launcher.log"
+    # --idle-timeout: the launcher ends by itself once the replayed data reach the scenario's last
+    # sample (counted from the first sample it saw: --settle below lets its reader match first);
+    # the idle timeout ends it otherwise. It must outlast the longest silence of a working run: the
+    # first UKF step may compile numba code (seconds on a loaded machine: a 3 s timeout stopped the
+    # nodes mid-compile, issue #12), which the replay's own 30 s lockstep timeout allows for.
+    with open(log, "wb") as fh:
+        launcher = subprocess.Popen(
+            [
+                sys.executable,
+                str(FLEXARM),
+                "launch",
+                str(SCEN / "paper_collision.yaml"),
+                "--no-sim",
+                "--record",
+                str(bag2),
+                "--idle-timeout",
+                "20",
+            ],
+            env=_env(domain),
+            stdout=fh,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
     try:
-        time.sleep(3.0)  # nodes up; replay waits for its subscribers itself
+        # the launcher says so once the ukf, smc and recorder are matched (not a fixed sleep)
+        end = time.monotonic() + 180
+        while "waiting for a driver" not in log.read_text(errors="replace"):
+            assert launcher.poll() is None, log.read_text(errors="replace")
+            assert time.monotonic() < end, log.read_text(errors="replace")
+            time.sleep(0.1)
         rep = subprocess.run(
             [
                 sys.executable,
@@ -260,15 +271,17 @@ def test_replay_drives_the_estimator_like_the_simulator(collision_run, tmp_path)
                 "0",
                 "--lockstep",
                 "torque_command",
+                "--settle",
+                "1.0",
             ],
             env=_env(domain),
             capture_output=True,
             text=True,
-            timeout=120,
+            timeout=180,
         )
         assert rep.returncode == 0, rep.stdout + rep.stderr
-        out, err = launcher.communicate(timeout=60)
-        assert launcher.returncode == 0, out + err
+        launcher.wait(timeout=120)
+        assert launcher.returncode == 0, log.read_text(errors="replace")
     finally:
         _kill_group(launcher)
     replayed = read_bag(bag2)

@@ -45,6 +45,7 @@ from flexarm_sim.ros_common import (
     TOPICS,
     FlexarmNode,
     Throttle,
+    data_publisher,
     dt_to_ns,
     finite_vector,
     ns_to_stamp,
@@ -87,9 +88,9 @@ class SmcNode(FlexarmNode):
                 f"{self.ctrl.sampled_radius:.3f} >= 1 at dt = {self.model.dt} s (reduce F/delta or q)"
             )
 
-        self.pub_cmd = self.create_publisher(TorqueCommand, TOPICS["torque_command"], DATA_QOS)
-        self.pub_ref = self.create_publisher(PointStamped, TOPICS["reference"], DATA_QOS)
-        self.pub_status = self.create_publisher(ControllerStatus, TOPICS["controller_status"], DATA_QOS)
+        self.pub_cmd = data_publisher(self, TorqueCommand, TOPICS["torque_command"])
+        self.pub_ref = data_publisher(self, PointStamped, TOPICS["reference"])
+        self.pub_status = data_publisher(self, ControllerStatus, TOPICS["controller_status"])
         self.create_subscription(StateEstimate, TOPICS["state_estimate"], self._on_estimate, DATA_QOS)
         self.create_subscription(CollisionEvent, TOPICS["collision"], self._on_collision, DATA_QOS)
         self.create_service(SetSuspend, SERVICES["set_suspend"], self._on_set_suspend)
@@ -110,7 +111,7 @@ class SmcNode(FlexarmNode):
         self.watchdog_trips = 0
         self.watchdog_active = False
         self.driver_restarts = 0
-        self.clock = SampleClock()  # t0 (first estimate's stamp) and the last accepted stamp
+        self.clock = SampleClock(self.dt_ns)  # t0 (first estimate's stamp), the last accepted stamp, the grid
         self._last_wall: float | None = None  # monotonic time of the last accepted estimate
         self._safe_ns: int | None = None  # stamp of the last zero-torque watchdog command
         self._last_sigma = math.nan
@@ -145,9 +146,9 @@ class SmcNode(FlexarmNode):
         self._throttle("reject", self.get_logger().warning, f"state_estimate rejected: {why}")
 
     def _publish(self, pub: Any, msg: Any) -> None:
-        """Publish; once SIGINT/SIGTERM started the shutdown, a destroyed handle is not an error."""
+        """Publish (or queue: ``FlexarmNode.emit``); after SIGINT/SIGTERM a destroyed handle is no error."""
         try:
-            pub.publish(msg)
+            self.emit(pub, msg)
         except Exception:  # rclpy: InvalidHandle / RCLError after the context shut down
             if self.context.ok():
                 raise
@@ -190,6 +191,9 @@ class SmcNode(FlexarmNode):
         st = self.clock.classify(t_ns)
         if st.kind is StampKind.REPEAT:
             self._reject(f"repeated stamp {t_ns * 1e-9:.6f} s")
+            return
+        if st.kind is StampKind.OFF_GRID:
+            self._reject(f"stamp {t_ns * 1e-9:.9f} s is off the sample grid t0 + k dt (more than 1 us)")
             return
         v = finite_vector(msg.state, self.n)  # a RESTART stamp is handled in _process
         if v is None:
@@ -251,8 +255,8 @@ class SmcNode(FlexarmNode):
         self._prev_fired = bool(msg.detector_fired)
         mode_before = self.ctrl.mode
         st = self.clock.classify(t_ns)
-        if st.kind is StampKind.REPEAT:  # (a deferred estimate overtaken by a later one)
-            self._reject(f"repeated stamp {t_ns * 1e-9:.6f} s")
+        if st.kind in (StampKind.REPEAT, StampKind.OFF_GRID):  # (a deferred one overtaken by a later one)
+            self._reject(f"{st.kind.value} stamp {t_ns * 1e-9:.9f} s")
             return
         if st.kind is StampKind.RESTART:
             self._driver_restart(t_ns)

@@ -466,6 +466,20 @@ def test_sample_clock_classifies_first_next_repeat_restart():
     assert c.t0_ns == 1_000_000 and c.restarts == 1 and c.relative_ns(4_000_000) == 3_000_000
 
 
+def test_sample_clock_refuses_stamps_off_the_grid():
+    from flexarm_controller.core.clock import SampleClock, StampKind
+
+    c = SampleClock(dt_ns=1_000_000)
+    c.accept(c.classify(10**15 + 17))  # any origin
+    assert c.classify(10**15 + 17 + 3_000_000).kind is StampKind.NEXT
+    assert c.classify(10**15 + 17 + 3_000_900).kind is StampKind.NEXT  # 0.9 us: on the grid
+    st = c.classify(10**15 + 17 + 2_500_000)
+    assert st.kind is StampKind.OFF_GRID
+    with pytest.raises(ValueError):
+        c.accept(st)
+    assert SampleClock().classify(10**15).kind is StampKind.FIRST  # without dt: no grid check
+
+
 def test_controller_reset_starts_the_run_again():
     from flexarm_controller.core.config import build_model, load_defaults, validate
     from flexarm_controller.core.controller import TipController

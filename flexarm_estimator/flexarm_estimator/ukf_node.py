@@ -38,6 +38,7 @@ from flexarm_sim.ros_common import (
     TOPICS,
     FlexarmNode,
     Throttle,
+    data_publisher,
     dt_to_ns,
     finite_vector,
     ns_to_stamp,
@@ -81,10 +82,10 @@ class UkfNode(FlexarmNode):
         self.throttle = Throttle(s.log_throttle_period)
         self.collisions = 0
 
-        self.pub_est = self.create_publisher(StateEstimate, TOPICS["state_estimate"], DATA_QOS)
-        self.pub_col = self.create_publisher(CollisionEvent, TOPICS["collision"], DATA_QOS)
+        self.pub_est = data_publisher(self, StateEstimate, TOPICS["state_estimate"])
+        self.pub_col = data_publisher(self, CollisionEvent, TOPICS["collision"])
         # the refined isolation of the last event, isolation_window after it (core/isolation.py)
-        self.pub_iso = self.create_publisher(CollisionEvent, TOPICS["collision_isolation"], DATA_QOS)
+        self.pub_iso = data_publisher(self, CollisionEvent, TOPICS["collision_isolation"])
         self.create_subscription(Strain, TOPICS["strain"], self._on_strain, DATA_QOS)
         self.create_subscription(JointState, TOPICS["potentiometer"], self._on_potentiometer, DATA_QOS)
         self.create_subscription(TorqueCommand, TOPICS["torque_command"], self._on_torque, DATA_QOS)
@@ -110,7 +111,9 @@ class UkfNode(FlexarmNode):
     def samples_rejected(self) -> int:
         """Rejected messages, plus samples dropped by the assembler (stale, duplicate, incomplete)."""
         c = self.assembler.counters
-        return sum(self.rejected.values()) + c.stale + c.duplicate + c.incomplete + c.stale_commands
+        return (
+            sum(self.rejected.values()) + c.stale + c.duplicate + c.incomplete + c.stale_commands + c.off_grid
+        )
 
     # ------------------------------------------------------------ callbacks
     def _on_strain(self, msg: Strain) -> None:
@@ -162,7 +165,7 @@ class UkfNode(FlexarmNode):
         return (
             f"counters: samples {self.estimator.samples_processed}, driver_restarts {self.driver_restarts}, "
             f"gap_resets {c.gap_resets}, stale {c.stale}, duplicate {c.duplicate}, "
-            f"incomplete {c.incomplete}, "
+            f"incomplete {c.incomplete}, off_grid {c.off_grid}, "
             f"stale_commands {c.stale_commands}, torque_fallbacks {c.torque_fallbacks}, "
             f"rejected {dict(sorted(self.rejected.items()))}"
         )
@@ -229,7 +232,7 @@ class UkfNode(FlexarmNode):
         msg.step_time_us = est.step_time_us
         msg.step_time_max_us = e.step_time_max_us
         msg.deadline_misses = e.deadline_misses
-        self.pub_est.publish(msg)
+        self.emit(self.pub_est, msg)
         if mon.event:
             self.collisions += 1
             ev = CollisionEvent()
@@ -249,7 +252,7 @@ class UkfNode(FlexarmNode):
                 ev.position = float(iso.position)
                 ev.impulse = float(iso.impulse)
                 ev.estimated_time = ns_to_stamp(iso.onset)
-            self.pub_col.publish(ev)
+            self.emit(self.pub_col, ev)
             self._log_event(est, mon, sel, r, iso)
         if est.refined_isolation is not None:
             self._publish_refined(est, mon)
@@ -267,7 +270,7 @@ class UkfNode(FlexarmNode):
         ev.impulse = float(iso.impulse)
         # t_c = t_{k_a - 1} + tau dt (onset: the stamp of k_a, tau: onset_fraction)
         ev.estimated_time = ns_to_stamp(iso.onset - round((1.0 - iso.onset_fraction) * self.dt_ns))
-        self.pub_iso.publish(ev)
+        self.emit(self.pub_iso, ev)
         self.get_logger().info(
             f"collision isolated over {iso.window} samples: link {iso.link}, x = {iso.position:.3f} m, "
             f"s = {iso.impulse:.3g} N s, onset t = {iso.onset * 1e-9:.3f} s"

@@ -180,3 +180,21 @@ def test_safe_stop_command_never_replaces_a_real_one():
     a.add_torque_command(DT, np.array([0.2, 0.3]))
     (s,) = _sample(a, 2)
     np.testing.assert_array_equal(s.torques[0], [0.2, 0.3])
+
+
+def test_off_grid_halves_and_commands_are_refused_and_counted():
+    """The plant's rule: more than 1 µs from t0 + k dt is off grid (here t0 = 7.3e5 s, any origin)."""
+    t0 = 730_000 * 1_000_000_000 + 123
+    a = SampleAssembler(DT)
+    assert len(a.add_strain(t0, np.ones(2)) + a.add_potentiometer(t0, np.ones(2), np.zeros(2))) == 1
+    off = t0 + DT + 2_000  # 2 µs late: off the grid, never rounded to sample 1
+    assert a.add_strain(off, np.ones(2)) == [] and a.add_potentiometer(off, np.ones(2), np.zeros(2)) == []
+    assert a.add_torque_command(t0 + DT // 2, np.ones(2)) == []
+    assert a.counters.off_grid == 3
+    near = t0 + 2 * DT + 800  # 0.8 µs: on the grid, sample 2
+    out = a.add_strain(near, np.ones(2)) + a.add_potentiometer(near, np.ones(2), np.zeros(2))
+    assert len(out) == 1 and out[0].t_ns == near and len(out[0].torques) == 2
+    assert a.counters.off_grid == 3
+    a.forget_clock()  # ukf/reset: a new origin, any stamp
+    s = a.add_strain(5, np.ones(2)) + a.add_potentiometer(5, np.ones(2), None)
+    assert len(s) == 1 and a.t0_ns == 5

@@ -2,17 +2,25 @@
 # SPDX-License-Identifier: Apache-2.0
 """ROS 2 node ``plant``: the simulated flexible arm on the topic contract of docs/design.md.
 
-Adapter only: the physics (model, RK4, noise, collisions) lives in
-:mod:`flexarm_sim.core`; this node moves samples and commands between the core
-``Plant`` and DDS.
+Wiring only, split the way ros2_control splits hardware from its loop:
+
+* the arm is a driver behind the hardware interface: :class:`flexarm_sim.hardware.sim_driver.SimDriver`
+  (the core ``Plant`` of :mod:`flexarm_sim.core`: model, RK4, noise, collisions, obstacle);
+* the timing is a scheduler that works with any driver: :mod:`flexarm_sim.scheduler`
+  (lockstep or realtime, and the rules for the commands it takes);
+* this node declares the parameters, moves samples and commands between them and DDS, and
+  serves ``inject_collision`` and ``plant/start``.
 
 Publishes every sample k (stamp t_k = k dt, integer nanoseconds):
 ``strain`` (y1, y2), ``potentiometer`` (theta1, theta2 = y3, y4; effort = the
 torque applied over [t_{k-1}, t_k)), ``ground_truth`` and ``/clock`` (= t_k).
 Subscribes ``torque_command``; serves ``inject_collision`` and, with
-``autostart: false``, ``plant/start``.
+``autostart: false``, ``plant/start``. With ``autostart: true`` it starts once the
+``torque_command`` writers have been matched for 0.2 s (their transient-local history, an
+earlier run's commands, arrives before sample 0 and is counted stale) and ``strain`` has
+``min_subscribers`` readers.
 
-Timing modes (parameter ``mode``):
+Timing modes (parameter ``mode``, :mod:`flexarm_sim.scheduler`):
 
 * ``lockstep``: publish y(k), wait for the torque command stamped t_k, integrate
   to t_{k+1}, repeat. Deterministic for a seed; as fast as the graph answers. A
@@ -24,8 +32,12 @@ Timing modes (parameter ``mode``):
   [t_{j+1}, t_{j+2}); it is *late* if it arrives after that step began, and a
   step that begins without it counts as *missing*.
 
-A ``torque_command`` with ``safe_stop`` set (the smc watchdog's zero torque: no valid
-estimate for ``watchdog_timeout`` s) is never the command of a sample: in lockstep it
+Commands refused (counted in ``ground_truth.rejected_commands``, by reason in the closing
+line, one throttled warning per reason): malformed, non-finite, off the sample grid (more
+than 1 µs from every k dt), stale (received before sample 0, or stamped for a sample not
+published yet: an earlier run's transient-local history), old (lockstep: a sample that has
+its command). A ``torque_command`` with ``safe_stop`` set (the smc watchdog's zero torque: no
+valid estimate for ``watchdog_timeout`` s) is never the command of a sample: in lockstep it
 is ignored (counted in ``safe_stops``, logged; the plant keeps waiting for the real
 command stamped t_k), in realtime its torque becomes the held torque from the next
 step on until a real command (any valid stamp newer than the last real one) replaces it.
@@ -49,9 +61,6 @@ from __future__ import annotations
 
 import array
 import dataclasses
-import math
-import os
-import sys
 import threading
 import time
 from collections.abc import Sequence
@@ -69,7 +78,8 @@ from std_srvs.srv import Trigger
 from flexarm_msgs.msg import ArmState, Strain, TorqueCommand
 from flexarm_msgs.srv import InjectCollision
 from flexarm_sim.core.params import ArmParams, ParameterError
-from flexarm_sim.core.simulation import Impulse
+from flexarm_sim.hardware import DriverError, OutOfRange, Sample
+from flexarm_sim.hardware.sim_driver import SimDriver
 from flexarm_sim.plant_config import (  # the node's parameter API (re-exported for its users)
     _ARM_KEYS_SET_ELSEWHERE,
     ARM_PREFIX,
@@ -82,9 +92,9 @@ from flexarm_sim.plant_config import (  # the node's parameter API (re-exported 
     TABLE,
     ConfigError,
     PlantConfig,
-    build_plant,
+    build_plant,  # noqa: F401 - importable from here as before the driver split
     check_config,
-    link_reach,
+    link_reach,  # noqa: F401
 )
 from flexarm_sim.plant_parameters import ARM_PARAMETERS
 from flexarm_sim.ros_common import (
@@ -95,25 +105,65 @@ from flexarm_sim.ros_common import (
     TOPICS,
     FlexarmNode,
     Throttle,
+    data_publisher,
     finite_vector,
     run_node,
     stamp_to_ns,
 )
+from flexarm_sim.scheduler import CommandCounters, LockstepScheduler, RealtimeScheduler, SchedulerHooks
 
-__all__ = ["DEFAULTS", "ConfigError", "PlantConfig", "PlantNode", "check_config", "main"]
+__all__ = ["DEFAULTS", "ConfigError", "PlantConfig", "PlantNode", "SensorMessages", "check_config", "main"]
+
+#: s the torque_command writers must have been matched before autostart (their history arrives first).
+HISTORY_SETTLE_S = 0.2
+
+
+class SensorMessages:
+    """The ``strain`` and ``potentiometer`` messages of a sample: allocated once, refilled per sample.
+
+    Both share one stamp object (``stamp``; the plant's ground truth and /clock share it too).
+    ``potentiometer`` carries θ1, θ2 in ``position`` and the torque applied over [t_{k-1}, t_k)
+    in ``effort`` (empty when the driver cannot tell).
+    """
+
+    def __init__(self) -> None:
+        self.stamp = Time()
+        self.strain = Strain()
+        self.strain.header.stamp = self.stamp
+        self.joint = JointState()
+        self.joint.header.stamp = self.stamp
+        self.joint.name = list(JOINT_NAMES)
+
+    def fill(self, sample: Sample) -> None:
+        """Refill both from ``sample`` (stamp t_k, y1 y2, θ1 θ2, applied torque)."""
+        t_ns = sample.stamp_ns
+        self.stamp.sec = t_ns // 1_000_000_000
+        self.stamp.nanosec = t_ns % 1_000_000_000
+        self.strain.strain = sample.strain
+        self.joint.position = array.array("d", sample.theta.tobytes())
+        f = sample.torque
+        self.joint.effort = array.array("d", b"" if f is None else f.tobytes())
 
 
 class PlantNode(FlexarmNode):
-    """Simulator node: the core ``Plant`` behind the topic contract, lockstep or realtime."""
+    """Simulator node: the simulated arm (``SimDriver``) and a scheduler behind the topic contract."""
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, *, in_container: bool = False, **kwargs: Any) -> None:
+        """The plant node; ``in_container``: driven by the loop container, not by a scheduler.
+
+        In a container there is no scheduler and no command subscription: the container
+        reads and writes :attr:`driver` itself, calls :meth:`publish_sample` and waits for
+        :attr:`start_requested` (``plant/start``, or autostart once ``strain`` has its readers).
+        """
         kwargs.setdefault("namespace", DEFAULT_NAMESPACE)
         super().__init__("plant", **kwargs)
         self.done = False
         self.exit_code = EXIT_OK
-        self._thread: threading.Thread | None = None
         self._halted = False  # out of range: no more steps, the node ends shortly
-        self._stop = threading.Event()
+        self.in_container = in_container
+        self.start_requested = False  # in a container: plant/start called (or autostart ready)
+        self.scheduler: LockstepScheduler | RealtimeScheduler | None = None
+        self.counters = CommandCounters()  # the scheduler's own once there is one
         try:
             self.cfg = self._read_parameters()
             self._setup_core()
@@ -144,62 +194,65 @@ class PlantNode(FlexarmNode):
         return check_config(values, arm)
 
     def _setup_core(self) -> None:
-        core = build_plant(self.cfg)
+        self.driver = SimDriver()
+        self.driver.configure(self.cfg)  # build_plant: ConfigError names the key
+        core = self.driver.core
+        assert core is not None
         self.params, self.model, self.plant = core.params, core.model, core.plant
         self.beam_range, self.substeps, self.compiled_core = core.beam_range, core.substeps, core.compiled
 
     def _setup_ros(self) -> None:
         cfg = self.cfg
-        self._dt_ns = cfg.dt_ns
         self._last_k = cfg.samples
         self._lockstep = cfg.mode == "lockstep"
         self._throttle = Throttle(1.0)
-        # sample / command bookkeeping (realtime: shared with the loop thread under _cmd_lock)
-        self._cmd_lock = threading.Lock()
-        self._plant_lock = threading.Lock()
-        self._started = False
-        self._finishing = False
-        self._k = 0  # index of the last published sample
-        self._applied = np.zeros(2)  # torque over [t_{k-1}, t_k)
-        self._latest = np.zeros(2)  # realtime: newest valid command (zero-order hold)
-        self._latest_index = -1  # its sample index j (stamp t_j)
-        self._current_step = -1  # realtime: index of the step the loop began last
-        self.rejected = 0
-        self.safe_stops = 0  # safe_stop commands of the controller watchdog received
-        self.late = 0
-        self.missing = 0
-        self._wait_since = 0.0
-        self._t_start = 0.0
-        self._t_last = 0.0
         # Pre-allocated messages: all four share one stamp object (mutated per sample); array
         # fields are assigned per sample (rclpy copies them when it does not check fields).
-        self._stamp = Time()
-        self._strain = Strain()
-        self._strain.header.stamp = self._stamp
-        self._joint = JointState()
-        self._joint.header.stamp = self._stamp
-        self._joint.name = list(JOINT_NAMES)
+        self._sensors = SensorMessages()
+        sm = self._sensors
+        self._stamp, self._strain, self._joint = sm.stamp, sm.strain, sm.joint
         self._truth = ArmState()
         self._truth.header.stamp = self._stamp
         self._truth.modes = cfg.modes
         self._clock_msg = Clock()
         self._clock_msg.clock = self._stamp
         # publishers first (the sample topics), then the command path
-        self._pub_strain = self.create_publisher(Strain, TOPICS["strain"], DATA_QOS)
-        self._pub_joint = self.create_publisher(JointState, TOPICS["potentiometer"], DATA_QOS)
-        self._pub_truth = self.create_publisher(ArmState, TOPICS["ground_truth"], DATA_QOS)
-        self._pub_clock = self.create_publisher(Clock, "/clock", DATA_QOS)
+        self._pub_strain = data_publisher(self, Strain, TOPICS["strain"], cfg.mode)
+        self._pub_joint = data_publisher(self, JointState, TOPICS["potentiometer"], cfg.mode)
+        self._pub_truth = data_publisher(self, ArmState, TOPICS["ground_truth"], cfg.mode)
+        self._pub_clock = data_publisher(self, Clock, "/clock", cfg.mode)
         # raw: a malformed (e.g. truncated) command reaches us and is counted instead of dropped silently
-        self._sub_cmd = self.create_subscription(
-            TorqueCommand, TOPICS["torque_command"], self._on_command_raw, DATA_QOS, raw=True
-        )
+        self._sub_cmd = None
+        if not self.in_container:  # (in a container the command goes to the driver directly)
+            self._sub_cmd = self.create_subscription(
+                TorqueCommand, TOPICS["torque_command"], self._on_command_raw, DATA_QOS, raw=True
+            )
         self._srv_inject = self.create_service(InjectCollision, SERVICES["inject_collision"], self._on_inject)
         self._srv_start = None
         if not cfg.autostart:
             self._srv_start = self.create_service(Trigger, SERVICES["plant_start"], self._on_start)
+        hooks = SchedulerHooks(
+            publish=self.publish_sample,
+            warn=self._warn,
+            info=self.get_logger().info,
+            fault=self._on_fault,
+            finished=self._on_finished,
+            alive=self.context.ok,
+        )
+        if self.in_container:
+            pass
+        elif self._lockstep:
+            self.scheduler = LockstepScheduler(self.driver, self._last_k, cfg.command_timeout, hooks)
+        else:
+            self.scheduler = RealtimeScheduler(
+                self.driver, self._last_k, hooks, priority=cfg.realtime_priority
+            )
+        if self.scheduler is not None:
+            self.counters = self.scheduler.counters
         self._timer = self.create_timer(0.05, self._on_timer)
         self._waiting_logged = 0.0
-        self._rt_lateness = np.zeros(self._last_k + 1)
+        self._writers = 0  # torque_command writers matched, and since when (autostart settle)
+        self._writers_since = 0.0
         self.get_logger().info(
             f"{cfg.mode}, dt = {cfg.dt} s, K = {self._last_k} samples ({cfg.duration} s), N = {cfg.modes} "
             f"({self.substeps} RK4 sub-steps), "
@@ -215,14 +268,35 @@ class PlantNode(FlexarmNode):
 
     # --- start / end -------------------------------------------------------------
 
-    def _ready(self) -> bool:
+    @property
+    def sensor_messages(self) -> tuple[Strain, JointState]:
+        """The ``strain`` and ``potentiometer`` messages of the last sample (refilled every sample)."""
+        return self._strain, self._joint
+
+    @property
+    def halted(self) -> bool:
+        """The range check stopped the run: no more steps (the node ends 0.3 s later, exit 4)."""
+        return self._halted
+
+    @property
+    def started(self) -> bool:
+        """Time has started (the scheduler's first sample, or the container's start)."""
+        return self.start_requested if self.scheduler is None else self.scheduler.started
+
+    def _ready(self, now: float) -> bool:
+        if self._sub_cmd is None:  # in a container: the readers of the samples only
+            return self._pub_strain.get_subscription_count() >= self.cfg.min_subscribers
+        writers = self._sub_cmd.get_publisher_count()
+        if writers != self._writers:
+            self._writers, self._writers_since = writers, now
         return (
-            self._sub_cmd.get_publisher_count() >= 1
+            writers >= 1
+            and now - self._writers_since >= HISTORY_SETTLE_S
             and self._pub_strain.get_subscription_count() >= self.cfg.min_subscribers
         )
 
     def _on_start(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
-        if self._started or self.done:
+        if self.started or self.done:
             resp.success = False
             resp.message = "already started" if not self.done else "finished"
             return resp
@@ -233,47 +307,37 @@ class PlantNode(FlexarmNode):
 
     def start(self) -> None:
         """Publish sample 0 and begin stepping (lockstep: wait for commands; realtime: start the loop)."""
-        if self._started or self.done:
+        if self.started or self.done:
             return
-        self._started = True
-        self._t_start = time.monotonic()
-        if self._lockstep:
-            self._publish_sample(0, False)
-            self._wait_since = time.monotonic()
-        else:
-            # The loop thread must get the GIL back quickly after its sleep: the default switch
-            # interval (5 ms) would show up as 5 ms wake-up jitter whenever a callback runs.
-            sys.setswitchinterval(2e-4)
-            self._thread = threading.Thread(target=self._realtime_loop, name="plant_realtime", daemon=True)
-            self._thread.start()
+        if self.scheduler is None:
+            self.start_requested = True  # the container's loop begins
+            return
+        self.scheduler.start()
 
     def _end(self, code: int) -> None:
         self.exit_code = max(self.exit_code, code)
         self.done = True
 
-    def _finish(self) -> None:
+    def _on_finished(self, summary: str) -> None:
         """After the last sample (and its answer or a short grace): log the summary, end with 0."""
-        wall = max(self._t_last - self._t_start, 1e-9)
-        msg = (
-            f"done: samples 0..{self._last_k} in {wall:.3f} s wall "
-            f"({self._last_k / wall:.0f} samples/s); "
-            f"commands rejected {self.rejected}, late {self.late}, missing {self.missing}, "
-            f"safe_stop {self.safe_stops}"
-        )
-        if not self._lockstep:
-            lat = self._rt_lateness * 1e6
-            msg += (
-                f"; wake-up lateness mean {lat.mean():.0f} us, p99 {np.percentile(lat, 99):.0f} us, "
-                f"max {lat.max():.0f} us, overruns {int(np.sum(lat > self.cfg.dt * 1e6))}"
-            )
-        self.get_logger().info(msg)
+        self.get_logger().info(summary)
         self._end(EXIT_OK)
+
+    def _on_fault(self, exc: DriverError) -> None:
+        """The driver failed: a non-finite state is a range stop (exit 4), anything else exit 1."""
+        if isinstance(exc, OutOfRange):
+            self._out_of_range(str(exc))
+        else:
+            self.get_logger().error(str(exc))
+            self._end(EXIT_SIMULATION_ERROR)
+
+    def _warn(self, key: str, text: str) -> None:
+        self._throttle(key, self.get_logger().warning, text)
 
     def close(self) -> None:
         """Stop the realtime thread (called by run_nodes before the node is destroyed)."""
-        self._stop.set()
-        if self._thread is not None and self._thread is not threading.current_thread():
-            self._thread.join(timeout=2.0)
+        if isinstance(self.scheduler, RealtimeScheduler):
+            self.scheduler.stop()
 
     def _on_timer(self) -> None:
         if self.done or not self.context.ok():
@@ -286,66 +350,64 @@ class PlantNode(FlexarmNode):
 
     def _check_progress(self) -> None:
         now = time.monotonic()
-        if not self._started:
-            if self.cfg.autostart and self._ready():
+        if not self.started:
+            if self.cfg.autostart and self._ready(now):
                 self.start()
             elif now - self._waiting_logged > 10.0:
                 if self._waiting_logged:
+                    writers = "-" if self._sub_cmd is None else self._sub_cmd.get_publisher_count()
                     self.get_logger().info(
-                        "still waiting to start: torque_command publishers "
-                        f"{self._sub_cmd.get_publisher_count()}, "
+                        f"still waiting to start: torque_command publishers {writers}, "
                         f"strain subscribers {self._pub_strain.get_subscription_count()}"
                     )
                 self._waiting_logged = now
             return
-        if self._lockstep and now - self._wait_since > self.cfg.command_timeout:
-            if self._finishing:  # the graph never answered the last sample: that is fine
-                self._finish()
-                return
-            t_k = self._k * self.cfg.dt
-            self.get_logger().error(
-                f"no torque_command stamped t_k = {t_k:.6f} s (k = {self._k}) within command_timeout = "
-                f"{self.cfg.command_timeout} s; is the controller running? "
-                f"(rejected {self.rejected} commands so far)"
-            )
-            self._end(EXIT_COMMAND_TIMEOUT)
+        if isinstance(self.scheduler, LockstepScheduler):
+            timeout = self.scheduler.poll()  # (or, after the last sample, the end of its grace)
+            if timeout is not None:
+                self.get_logger().error(timeout)
+                self._end(EXIT_COMMAND_TIMEOUT)
 
     # --- samples -------------------------------------------------------------------
 
-    def _publish_sample(self, k: int, event: bool) -> None:
-        """Publish y(k), potentiometer(k), ground_truth(k), /clock for the plant's current state."""
-        t_ns = k * self._dt_ns
-        self._stamp.sec = t_ns // 1_000_000_000
-        self._stamp.nanosec = t_ns % 1_000_000_000
-        y = self.plant.measure()
-        f = self._applied
-        self._strain.strain = y[:2]
-        self._joint.position = array.array("d", y[2:4].tobytes())
-        self._joint.effort = array.array("d", f.tobytes())
-        self._pub_strain.publish(self._strain)
-        self._pub_joint.publish(self._joint)
-        self._k = k
-        if k == self._last_k:
-            self._t_last = time.monotonic()
-        # off the critical path: the estimator already has its inputs
-        v = self.plant.state
-        self._truth.state = array.array("d", v.tobytes())
-        tip = self.model.tip_position(v)
-        self._truth.tip.x = float(tip[0])
-        self._truth.tip.y = float(tip[1])
-        self._truth.applied_torque = f
-        self._truth.collision_applied = bool(event)
-        ratio, stress = self.beam_range(v)
+    def publish_sample(self, sample: Sample) -> None:
+        """Publish y(k), potentiometer(k), ground_truth(k), /clock of the sample the scheduler read."""
+        self.publish_sensors(sample)
+        self.publish_truth(sample, self.driver.snapshot())
+
+    def publish_sensors(self, sample: Sample) -> None:
+        """Publish ``strain`` y1, y2 and ``potentiometer`` θ1, θ2 (effort: the torque over [t_{k-1}, t_k))."""
+        assert sample.torque is not None  # the simulator always knows the torque it applied
+        self._sensors.fill(sample)
+        self.emit(self._pub_strain, self._strain)
+        self.emit(self._pub_joint, self._joint)
+
+    def publish_truth(self, sample: Sample, snapshot: Any) -> None:
+        """Publish ``ground_truth`` and ``/clock`` of ``sample``; the range check may end the run (exit 4).
+
+        ``snapshot``: ``SimDriver.snapshot()`` taken when the sample was read (a loop container
+        calls this after its ``write``, off the critical path).
+        """
+        t_ns = sample.stamp_ns
+        truth = self.driver.truth(snapshot)
+        self._truth.state = array.array("d", truth.state.tobytes())
+        self._truth.tip.x = float(truth.tip[0])
+        self._truth.tip.y = float(truth.tip[1])
+        self._truth.applied_torque = sample.torque
+        self._truth.collision_applied = truth.collision_applied
+        ratio = truth.deflection_ratio
         self._truth.deflection_ratio = ratio
-        self._truth.bending_stress = stress
-        self._truth.contact_force = float(self.plant.contact_force)
-        self._truth.rejected_commands = self.rejected
-        self._truth.late_commands = self.late
-        self._truth.missing_commands = self.missing
-        self._pub_truth.publish(self._truth)
-        self._pub_clock.publish(self._clock_msg)
+        self._truth.bending_stress = truth.bending_stress
+        self._truth.contact_force = truth.contact_force
+        c = self.counters
+        self._truth.rejected_commands = c.rejected
+        self._truth.late_commands = c.late
+        self._truth.missing_commands = c.missing
+        self.emit(self._pub_truth, self._truth)
+        self.emit(self._pub_clock, self._clock_msg)
         if ratio.max() > self.cfg.deflection_limit:
             i = int(np.argmax(ratio))
+            k = t_ns // self.driver.dt_ns
             self._out_of_range(
                 f"beam {i + 1} deflection {100 * ratio[i]:.1f} % of l{i + 1} > deflection_limit "
                 f"{100 * self.cfg.deflection_limit:.0f} % at t = {t_ns * 1e-9:.3f} s (k = {k}): the "
@@ -362,175 +424,32 @@ class PlantNode(FlexarmNode):
             return
         self._halted = True
         self.get_logger().error(f"out of range: {why}")
-        self._stop.set()
+        if self.scheduler is not None:
+            self.scheduler.halt()
         timer = threading.Timer(0.3, self._end, args=(EXIT_OUT_OF_RANGE,))
         timer.daemon = True
         timer.start()
 
-    def _step(self, f: np.ndarray) -> bool | None:
-        """Integrate one sample period with torque f; None (and the node ends, exit 1) if the core fails."""
-        try:
-            with self._plant_lock:
-                return bool(self.plant.step(f))
-        except FloatingPointError as exc:
-            self._out_of_range(f"state not finite in the step from k = {self.plant.k} ({exc})")
-            return None
-        except ValueError as exc:
-            self.get_logger().error(f"simulation failed in the step from k = {self.plant.k}: {exc}")
-            self._end(EXIT_SIMULATION_ERROR)
-            return None
-
     # --- commands ------------------------------------------------------------------
 
-    def _reject(self, key: str, text: str) -> None:
-        self.rejected += 1
-        self._throttle(key, self.get_logger().warning, f"{text} (rejected {self.rejected} so far)")
-
     def _on_command_raw(self, data: bytes) -> None:
-        if self.done or self._halted or not self.context.ok():
+        if self.done or self._halted or not self.context.ok() or self.scheduler is None:
             return
         try:
             msg = deserialize_message(data, TorqueCommand)
         except Exception:  # noqa: BLE001 - any undecodable payload is bad input, never a crash
-            self._reject("malformed", f"torque_command: malformed message ({len(data)} bytes) rejected")
+            self.scheduler.reject(
+                "malformed", f"torque_command: malformed message ({len(data)} bytes) rejected"
+            )
             return
         f = finite_vector(msg.torque, 2)
-        stamp_ns = stamp_to_ns(msg.header.stamp)
         if f is None:
-            self._reject(
+            self.scheduler.reject(
                 "nonfinite", f"torque_command: non-finite or wrong-size torque {msg.torque!r} rejected"
             )
             return
-        if bool(getattr(msg, "safe_stop", False)):
-            self._on_safe_stop(f, stamp_ns)
-        elif self._lockstep:
-            self._on_command_lockstep(f, stamp_ns)
-        else:
-            self._on_command_realtime(f, stamp_ns)
-
-    def _on_safe_stop(self, f: np.ndarray, stamp_ns: int) -> None:
-        """The controller watchdog's safe stop: lockstep ignores it, realtime holds its torque."""
-        self.safe_stops += 1
-        if not self._lockstep:
-            with self._cmd_lock:
-                self._latest = f  # the held torque; _latest_index stays: the step still counts missing
-        self._throttle(
-            "safe_stop",
-            self.get_logger().warning,
-            f"safe_stop torque_command stamped {stamp_ns * 1e-9:.9f} s "
-            + ("ignored (lockstep waits for the real command)" if self._lockstep else "held")
-            + f" ({self.safe_stops} so far)",
-        )
-
-    def _on_command_lockstep(self, f: np.ndarray, stamp_ns: int) -> None:
-        if self.done:
-            return
-        expected = self._k * self._dt_ns
-        if not self._started or stamp_ns != expected:
-            self._reject(
-                "stamp",
-                f"torque_command stamped {stamp_ns * 1e-9:.9f} s rejected: "
-                + (
-                    f"waiting for t_k = {expected * 1e-9:.9f} s (k = {self._k})"
-                    if self._started
-                    else "not started"
-                ),
-            )
-            return
-        if self._finishing:  # the graph answered the last sample
-            self._finish()
-            return
-        event = self._step(f)
-        if event is None:
-            return
-        self._applied = f
-        self._publish_sample(self._k + 1, event)
-        self._wait_since = time.monotonic()
-        if self._k >= self._last_k:
-            self._finishing = True
-            self._wait_since = time.monotonic() - max(0.0, self.cfg.command_timeout - 1.0)
-
-    def _on_command_realtime(self, f: np.ndarray, stamp_ns: int) -> None:
-        j, rem = divmod(stamp_ns, self._dt_ns)
-        with self._cmd_lock:
-            published = self._k if self._started else -1
-            bad = rem != 0 or j < 0 or j > published
-            if not bad:
-                late = self._current_step >= j + 1  # its step [t_{j+1}, t_{j+2}) has begun without it
-                if late:
-                    self.late += 1
-                if j > self._latest_index:
-                    self._latest = f
-                    self._latest_index = j
-        if bad:
-            self._reject(
-                "stamp",
-                f"torque_command stamped {stamp_ns * 1e-9:.9f} s rejected: not a published sample time "
-                f"(last sample t_k = {published * self._dt_ns * 1e-9:.9f} s)",
-            )
-        elif late:
-            self._throttle(
-                "late",
-                self.get_logger().warning,
-                f"late torque_command for t_{j} (step {j + 1} began without it; {self.late} late so far)",
-            )
-
-    # --- realtime loop ------------------------------------------------------------
-
-    def _realtime_loop(self) -> None:
-        period = self._dt_ns
-        self._raise_priority()
-        t0 = time.monotonic_ns() + period  # the first deadline one period ahead: the thread is running
-        k = 0
-        event = False
-        f = self._latest
-        try:
-            while not self._stop.is_set():
-                deadline = t0 + k * period  # absolute schedule: lateness never accumulates
-                now = time.monotonic_ns()
-                if deadline > now:
-                    time.sleep((deadline - now) * 1e-9)
-                    now = time.monotonic_ns()
-                self._rt_lateness[k] = (now - deadline) * 1e-9
-                last = k >= self._last_k
-                with self._cmd_lock:
-                    # The torque of step k is chosen at its deadline, before y(k) goes out: a command
-                    # computed from y(k) acts from t_{k+1} on (causal, as on hardware).
-                    if not last:
-                        self._current_step = k
-                        if k >= 1 and self._latest_index != k - 1:
-                            self.missing += 1
-                        f = self._latest
-                    self._k = k
-                self._publish_sample(k, event)
-                if last:
-                    break
-                event = self._step(f)
-                if event is None:
-                    return
-                self._applied = f
-                k += 1
-            else:
-                return
-            self._stop.wait(0.25)  # linger a moment: the last samples reach slow subscribers
-            if not self._stop.is_set():
-                self._finish()
-        except Exception as exc:  # noqa: BLE001 - context shut down under us (SIGINT) or a real bug
-            if self._stop.is_set() or not self.context.ok():
-                return
-            self.get_logger().error(f"realtime loop failed at k = {k}: {exc!r}")
-            self._end(1)
-
-    def _raise_priority(self) -> None:
-        """Run the loop thread under SCHED_FIFO at ``realtime_priority`` (0: leave it as it is)."""
-        prio = self.cfg.realtime_priority
-        if not prio:
-            return
-        try:
-            os.sched_setscheduler(threading.get_native_id(), os.SCHED_FIFO, os.sched_param(prio))
-            self.get_logger().info(f"realtime loop thread runs SCHED_FIFO, priority {prio}")
-        except (AttributeError, OSError) as exc:
-            self.get_logger().warning(f"realtime_priority {prio} not granted ({exc}); normal scheduling")
+        safe_stop = bool(getattr(msg, "safe_stop", False))
+        self.scheduler.on_command(stamp_to_ns(msg.header.stamp), f, safe_stop)
 
     # --- collision injection ------------------------------------------------------
 
@@ -550,40 +469,7 @@ class PlantNode(FlexarmNode):
         """Schedule an impulse (eq. 5); ``t_c`` = 0 means the next sample. Return (accepted, message)."""
         if self.done:
             return False, "the plant has finished"
-        if link not in (1, 2):
-            return False, f"link: must be 1 or 2, got {link}"
-        reach = link_reach(self.params, link)
-        if not (math.isfinite(position) and 0.0 < position <= reach):
-            return False, f"position: must be in (0, {reach:g}] m on link {link}, got {position}"
-        if not math.isfinite(impulse):
-            return False, f"impulse: must be a finite number of N s, got {impulse}"
-        if not math.isfinite(t_c) or t_c < 0:
-            return False, f"time: must be >= 0 s (0 = next sample), got {t_c}"
-        with self._plant_lock:
-            k_now = int(self.plant.k)  # the next step integrates (t_k, t_{k+1}]
-            if t_c == 0:
-                t_ns = (k_now + 1) * self._dt_ns
-            else:
-                t_ns = int(round(t_c * 1e9))
-                if t_ns <= k_now * self._dt_ns:
-                    return False, (
-                        f"time: t_c = {t_c} s is not after the plant's current time t_k = "
-                        f"{k_now * self._dt_ns * 1e-9:.6f} s (k = {k_now})"
-                    )
-            if t_ns > self._last_k * self._dt_ns:
-                return (
-                    False,
-                    f"time: t_c = {t_ns * 1e-9} s is after the end of the run ({self.cfg.duration} s)",
-                )
-            try:
-                self.plant.schedule(Impulse(link=link, position=position, time=t_ns * 1e-9, impulse=impulse))
-            except ValueError as exc:
-                return False, str(exc)
-        k_hit = -(-t_ns // self._dt_ns)
-        return True, (
-            f"impulse {impulse} N s on link {link} at x = {position} m, t_c = {t_ns * 1e-9:.6f} s "
-            f"(in the step ending at sample {k_hit})"
-        )
+        return self.driver.inject(link, position, impulse, t_c)
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -19,24 +19,183 @@ from typing import Any
 import numpy as np
 from builtin_interfaces.msg import Time
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from flexarm_sim import exit_codes
 
-#: QoS of every data topic of the contract: reliable, keep last 1000 (1 s at 1 kHz, so a
-#: reader that falls behind for a moment, e.g. the recorder on a busy machine, loses
-#: nothing), transient local.
+#: History depth of the keep-last data profiles: 1 s of samples at 1 kHz.
+DATA_DEPTH = 1000
+
+#: QoS of every data-topic *subscription* (the nodes', the tools') and of every writer in
+#: realtime: reliable, keep last 1000, transient local.
 #: Transient local closes the start-up race of discovery: a reader matched a moment
 #: after the writer published (e.g. the plant's command subscription seeing the smc's
 #: writer before the smc's writer sees it) still receives the writer's last samples,
 #: so sample k = 0 and its command are never lost in lockstep. Readers with volatile
 #: durability (e.g. other tools) stay compatible.
+#: A keep-last reader acknowledges what it stores and drops its own oldest unread sample: it never
+#: holds a writer back, so the loop's own readers never slow the loop (see :func:`data_qos`).
 DATA_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     history=HistoryPolicy.KEEP_LAST,
-    depth=1000,
+    depth=DATA_DEPTH,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
+
+#: Writers in lockstep: reliable, keep all, transient local (flow control, see :func:`data_qos`).
+LOCKSTEP_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE,
+    history=HistoryPolicy.KEEP_ALL,
+    depth=DATA_DEPTH,  # ignored by keep all (Fast DDS's resource limit, 5000 samples, applies)
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+#: History of the writers of a node that is not told the timing mode (ukf, smc; see :func:`data_qos`).
+REACTIVE_DEPTH = 10_000
+REACTIVE_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE,
+    history=HistoryPolicy.KEEP_LAST,
+    depth=REACTIVE_DEPTH,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+#: How long a :class:`DataPublisher` waits, before it is destroyed, for its samples to be acknowledged.
+ACK_WAIT_S = 10.0
+#: A :class:`DataPublisher` held back by a reader warns after this many seconds, then every
+#: FLOW_LOG_PERIOD_S.
+FLOW_WARN_AFTER_S = 1.0
+FLOW_LOG_PERIOD_S = 5.0
+
+
+def data_qos(mode: str | None) -> QoSProfile:
+    """QoS of a data-topic *writer* in timing ``mode`` (``"lockstep"``, ``"realtime"``, None: not known).
+
+    Every profile is reliable and transient local, so every reader of :data:`DATA_QOS` (and any
+    volatile or best-effort one) matches every writer in both modes. Measured with rmw_fastrtps_cpp
+    9.3.3 / Fast DDS 3.2 (a reliable keep-all reader, like the recorder's, that takes nothing while
+    12000 samples are written as fast as possible):
+
+    * keep-all writer: the reader's history takes 5000 samples and the writer's 5000 more (Fast DDS's
+      default ``max_samples``; rmw exposes no resource limit and ignores the depth); from then on each
+      write blocks 100 ms (``max_blocking_time``) and fails with ``RCLError: ... cannot publish data``:
+      that sample is not sent (it takes no sequence number). What was written is never lost.
+    * keep-last N writer: never blocks; once the reader's 5000 and the writer's N are full, the writer
+      drops its oldest unacknowledged sample: lost for that reader (a sequence gap the recorder counts).
+    * keep-last reader: never blocks any writer; it keeps its own last N.
+
+    Hence:
+
+    * ``"lockstep"`` (the plant, which paces the loop): :data:`LOCKSTEP_QOS`, keep all. Its
+      :class:`DataPublisher` retries the failed write, so a keep-all reader 10000 samples behind
+      holds the plant until it takes samples again: the loop slows down, nothing is lost.
+    * ``"realtime"``: :data:`DATA_QOS`, keep last 1000: nothing may wait; what a slow reader loses
+      is counted by the recorder (sequence gaps).
+    * ``None``: :data:`REACTIVE_QOS`, keep last 10000, for the ukf and smc, which publish only in
+      answer to the plant's samples and are not told the mode. It never blocks (realtime-safe), and
+      in lockstep it holds what the plant's flow control can leave behind: a keep-all reader is at
+      most 10000 plant samples behind, plus 2000 between its own topics (the recorder's DRAIN_MAX),
+      of which its own history holds 5000.
+    """
+    if mode == "lockstep":
+        return LOCKSTEP_QOS
+    if mode == "realtime":
+        return DATA_QOS
+    if mode is None:
+        return REACTIVE_QOS
+    raise ValueError(f"unknown timing mode {mode!r} (lockstep, realtime or None)")
+
+
+class DataPublisher(Publisher):
+    """Publisher of a data topic: flow control for keep-all writers; acknowledged before it goes.
+
+    ``publish``: when a keep-all writer's history is full of samples a reliable reader has not
+    acknowledged, the write fails after 100 ms (:func:`data_qos`); it is retried until the sample
+    goes out, with a warning after :data:`FLOW_WARN_AFTER_S` s of waiting and then every
+    :data:`FLOW_LOG_PERIOD_S` s: the caller (the lockstep loop) waits for the reader. Any other
+    failure, or one of a keep-last writer, is raised.
+    ``destroy``: first waits up to :data:`ACK_WAIT_S` s until the reliable readers acknowledged every
+    sample, so that a node ending by itself (the plant after its last sample) does not take its last
+    samples with it; once the context is shut down (SIGINT) there is no waiting. Measured: with
+    nothing outstanding that takes up to Fast DDS's heartbeat period (3 s) for a keep-all writer.
+    Both wait in short slices and release the GIL in between: rclpy holds it during a blocked
+    write or ``wait_for_all_acked``, and in a composed process (``flexarm launch --compose``) the
+    middleware's delivery threads need it too; one long wait there stalled the repairs a paused
+    recorder needed until every wait had timed out (the samples were then lost, uncounted).
+    Create it with :func:`data_publisher`.
+    """
+
+    #: seconds the writes of this publisher waited for a reader, in total
+    flow_wait_s = 0.0
+
+    def publish(self, msg: Any) -> None:
+        """Publish ``msg``; a keep-all writer held back by a reader waits (see the class)."""
+        try:
+            super().publish(msg)
+            return
+        except Exception as exc:  # noqa: BLE001 (RCLError: only the "history full" one is retried)
+            if not self._held_back(exc):
+                raise
+        t0 = time.monotonic()
+        next_log = t0 + FLOW_WARN_AFTER_S
+        from rclpy.logging import get_logger
+
+        while True:
+            tried = time.monotonic()
+            try:
+                super().publish(msg)
+                break
+            except Exception as exc:  # noqa: BLE001
+                if not self._held_back(exc):
+                    raise
+            now = time.monotonic()
+            # let other threads have the GIL (held during the try): in a composed process the
+            # middleware's own threads may need it to deliver what frees the writer's history
+            time.sleep(0.01 if now - tried < 0.01 else 0.001)
+            if now >= next_log:
+                next_log = now + FLOW_LOG_PERIOD_S
+                get_logger("flexarm.flow_control").warning(
+                    f"{self.topic_name}: a reliable keep-all reader (the recorder?) has not taken "
+                    f"samples for {now - t0:.1f} s; the writer waits for it"
+                )
+        self.flow_wait_s += time.monotonic() - t0
+
+    def _held_back(self, exc: BaseException) -> bool:
+        return (
+            self.qos_profile.history == HistoryPolicy.KEEP_ALL
+            and "cannot publish data" in str(exc)
+            and _context_ok(self)
+        )
+
+    def destroy(self) -> None:
+        """Wait (bounded) until every sample is acknowledged, then destroy the publisher."""
+        if self.qos_profile.reliability == ReliabilityPolicy.RELIABLE and _context_ok(self):
+            from rclpy.duration import Duration
+
+            # short waits with the GIL released in between (see publish), ACK_WAIT_S in all
+            end = time.monotonic() + ACK_WAIT_S
+            try:
+                while not self.wait_for_all_acked(Duration(nanoseconds=50_000_000)):
+                    if time.monotonic() >= end or not _context_ok(self):
+                        break
+                    time.sleep(0.002)
+            except Exception:  # noqa: BLE001 (the context went away meanwhile)
+                pass
+        super().destroy()
+
+
+def _context_ok(pub: Publisher) -> bool:
+    """True while the publisher's context is valid (a publish or wait can still succeed)."""
+    ctx = getattr(pub, "_flexarm_context", None)
+    return bool(ctx is None or ctx.ok())
+
+
+def data_publisher(node: Node, msg_type: Any, topic: str, mode: str | None = None) -> DataPublisher:
+    """Create the :class:`DataPublisher` of a data topic with the QoS of :func:`data_qos` ``(mode)``."""
+    pub = node.create_publisher(msg_type, topic, data_qos(mode), publisher_class=DataPublisher)
+    pub._flexarm_context = node.context  # noqa: SLF001 (read by _context_ok)
+    return pub
+
 
 #: Topic names of the contract, relative to the graph namespace (default ``/flexarm``).
 TOPICS: dict[str, str] = {
@@ -49,6 +208,7 @@ TOPICS: dict[str, str] = {
     "ground_truth": "ground_truth",
     "reference": "reference",
     "controller_status": "controller_status",
+    "loop_status": "loop_status",  # the loop container's timing (flexarm launch --container only)
 }
 
 #: Service names of the contract, relative to the namespace.
@@ -178,6 +338,21 @@ class FlexarmNode(Node):
         super().__init__(node_name, **kwargs)
         self.done = False
         self.exit_code = exit_codes.OK
+        #: None: :meth:`emit` publishes at once. A list: it queues ``(publisher, message)`` there
+        #: instead (the loop container calls the nodes' callbacks directly and publishes their
+        #: output after the driver's ``write``, off the critical path).
+        self.outbox: list[tuple[Any, Any]] | None = None
+
+    def emit(self, publisher: Any, msg: Any) -> None:
+        """Publish ``msg`` on ``publisher``, or queue it in :attr:`outbox` when one is set.
+
+        A queued message is published as it is then: the nodes refill some messages every
+        sample, so the owner of the outbox publishes it before the node's next callback.
+        """
+        if self.outbox is None:
+            publisher.publish(msg)
+        else:
+            self.outbox.append((publisher, msg))
 
     def close(self) -> None:
         """Release timers and threads (called by ``run_nodes`` before ``destroy_node``)."""
@@ -314,16 +489,23 @@ def run_nodes(
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        for n in nodes:
-            close = getattr(n, "close", None)
-            if callable(close):
-                close()
-        if ex is not None:
-            ex.shutdown()
-        for n in nodes:
-            n.destroy_node()
-        rclpy.try_shutdown()
+        close_nodes(nodes, ex)
     return max([int(getattr(n, "exit_code", 0) or 0) for n in nodes] or [0])
+
+
+def close_nodes(nodes: Sequence[Any], executor: Any = None) -> None:
+    """The end of a process: ``close()`` every node, shut the executor down, destroy the nodes, rclpy."""
+    import rclpy
+
+    for n in nodes:
+        close = getattr(n, "close", None)
+        if callable(close):
+            close()
+    if executor is not None:
+        executor.shutdown()
+    for n in nodes:
+        n.destroy_node()
+    rclpy.try_shutdown()
 
 
 def run_node(

@@ -19,6 +19,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import Enum
 
+from flexarm_sim.hardware.interface import GRID_TOLERANCE_NS
+
 
 class StampKind(Enum):
     """What a new stamp is relative to the ones before it."""
@@ -27,6 +29,7 @@ class StampKind(Enum):
     NEXT = "next"  # newer than the last one
     REPEAT = "repeat"  # equal to the last one (rejected)
     RESTART = "restart"  # older than the last one: the driver restarted, t0 re-based on it
+    OFF_GRID = "off_grid"  # newer, but not on the grid t0 + k Δt (more than 1 µs off): rejected
 
 
 @dataclass(frozen=True)
@@ -46,7 +49,9 @@ class Stamp:
 class SampleClock:
     """t0 and the last stamp of a stream of sample stamps (integer ns)."""
 
-    def __init__(self) -> None:
+    def __init__(self, dt_ns: int | None = None) -> None:
+        """``dt_ns``: the sample period; with it a newer stamp off the grid t0 + k Δt is OFF_GRID."""
+        self.dt_ns = None if dt_ns is None else int(dt_ns)
         self.t0_ns: int | None = None
         self.last_ns: int | None = None
         self.restarts = 0
@@ -60,12 +65,17 @@ class SampleClock:
             return Stamp(StampKind.REPEAT, t_ns, t_ns - self.t0_ns)
         if t_ns < self.last_ns:
             return Stamp(StampKind.RESTART, t_ns, 0)
-        return Stamp(StampKind.NEXT, t_ns, t_ns - self.t0_ns)
+        rel = t_ns - self.t0_ns
+        if self.dt_ns is not None:  # the plant's and the ukf's rule (flexarm_sim.hardware.SampleGrid)
+            off = rel % self.dt_ns
+            if min(off, self.dt_ns - off) > GRID_TOLERANCE_NS:
+                return Stamp(StampKind.OFF_GRID, t_ns, rel)
+        return Stamp(StampKind.NEXT, t_ns, rel)
 
     def accept(self, stamp: Stamp) -> None:
         """Take a FIRST, NEXT or RESTART stamp as the last one processed (RESTART: t0 := its stamp)."""
-        if stamp.kind is StampKind.REPEAT:
-            raise ValueError("a repeated stamp is not accepted")
+        if stamp.kind in (StampKind.REPEAT, StampKind.OFF_GRID):
+            raise ValueError(f"a {stamp.kind.value} stamp is not accepted")
         if stamp.kind in (StampKind.FIRST, StampKind.RESTART):
             self.t0_ns = stamp.t_ns
             if stamp.kind is StampKind.RESTART:

@@ -38,6 +38,7 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from flexarm_sim.hardware.interface import GRID_TOLERANCE_NS
 
 #: Torque sources of a prediction interval (``ReadySample.sources``).
 SOURCE_EFFORT = "effort"
@@ -91,6 +92,7 @@ class AssemblerCounters:
     overflow: int = 0  # pending entries dropped because the buffer was full
     gap_resets: int = 0  # samples more than max_gap intervals after the last (released as first)
     driver_restarts: int = 0  # complete samples stamped before the last released one (clock went back)
+    off_grid: int = 0  # halves and commands stamped off the sample grid (more than 1 µs from t0 + k Δt)
 
 
 class SampleAssembler:
@@ -119,6 +121,7 @@ class SampleAssembler:
         self._old: dict[int, _Pending] = {}  # halves stamped before last_t_ns (restart candidates)
         self._recent: deque[int] = deque(maxlen=max(1, int(recent)))  # stamps released lately
         self.last_t_ns: int | None = None  # stamp of the last released sample
+        self.t0_ns: int | None = None  # stamp of the first sample of the driver's clock (the grid's origin)
         self.last_torque = np.zeros(2)  # torque of the last predicted interval (for the hold)
         self._first = True
 
@@ -149,7 +152,21 @@ class SampleAssembler:
         self._first = True
 
     # ---------------------------------------------------------------- input
+    def _off_grid(self, t_ns: int) -> bool:
+        """A stamp after the last released one that is not on the grid t0 + k Δt (within 1 µs).
+
+        The plant's rule (``flexarm_sim.hardware.SampleGrid``, docs/design.md "Sample grid"): the
+        stamp is refused and counted, never rounded to a neighbouring sample.
+        """
+        if self.last_t_ns is None or self.t0_ns is None or t_ns <= self.last_t_ns:
+            return False
+        off = (t_ns - self.t0_ns) % self.dt_ns
+        return min(off, self.dt_ns - off) > GRID_TOLERANCE_NS
+
     def _slot(self, t_ns: int) -> _Pending | None:
+        if self._off_grid(t_ns):
+            self.counters.off_grid += 1
+            return None
         if self.last_t_ns is not None and t_ns <= self.last_t_ns:
             if t_ns == self.last_t_ns or t_ns in self._recent:
                 self.counters.stale += 1  # a repeat of a released sample
@@ -204,6 +221,9 @@ class SampleAssembler:
         t_ns = int(t_ns)
         if self.last_t_ns is not None and t_ns < self.last_t_ns:
             self.counters.stale_commands += 1
+            return []
+        if self._off_grid(t_ns):
+            self.counters.off_grid += 1
             return []
         if safe_stop and t_ns in self._commands:
             return []
@@ -267,6 +287,8 @@ class SampleAssembler:
                 torques.append(f)
                 sources.append(src)
                 self.last_torque = f
+        if self.last_t_ns is None:  # the first sample of this clock: the grid's origin t0
+            self.t0_ns = t_ns
         self._first = False
         self.last_t_ns = t_ns
         self._recent.append(t_ns)

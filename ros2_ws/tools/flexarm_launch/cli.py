@@ -1,6 +1,6 @@
 # Copyright 2026 flexarm developers
 # SPDX-License-Identifier: Apache-2.0
-"""``flexarm`` command line: launch, run (offline), campaign, params, record, replay, plot, info."""
+"""``flexarm`` command line: launch, run, campaign, params, container, record, replay, plot, info."""
 
 from __future__ import annotations
 
@@ -22,6 +22,10 @@ FORWARDED = {
     "plot": ("flexarm_tools.plot", "write the paper's Figures 5-7 and summary.json from a bag"),
     "info": ("flexarm_tools.info", "topics, types, counts and duration of a bag"),
     "record": ("flexarm_tools.recorder", "record the contract topics to a rosbag2 MCAP bag"),
+    "container": (
+        "flexarm_launch.container",
+        "the loop container: read -> ukf -> smc -> write in one thread",
+    ),
 }
 
 

@@ -79,11 +79,12 @@ class GraphMonitor:
 
             self._progress_sub = _clock_subscription(self.node, Clock, qos, polled)
             self._stamp_of = lambda m: m.clock
-        else:
-            from flexarm_msgs.msg import Strain
+        else:  # a driver's strain, or the loop container's loop_status (10 Hz: far less to take)
+            from flexarm_msgs.msg import LoopStatus, Strain
 
+            typ = LoopStatus if progress_topic == "loop_status" else Strain
             self._progress_sub = self.node.create_subscription(
-                Strain, progress_topic, _never_called, qos, callback_group=polled
+                typ, progress_topic, _never_called, qos, callback_group=polled
             )
             self._stamp_of = lambda m: m.header.stamp
         from flexarm_sim.ros_common import DATA_QOS
@@ -193,9 +194,21 @@ def _never_called(_msg: Any) -> None:
     raise AssertionError("polled subscription callback called")
 
 
-def graph_needs(record: bool, sim: bool) -> dict[str, tuple[int, int]]:
-    """Publisher/subscriber counts that must be matched before time starts."""
+def graph_needs(record: bool, sim: bool, container: bool = False) -> dict[str, tuple[int, int]]:
+    """Publisher/subscriber counts that must be matched before time starts.
+
+    ``container``: ukf and smc take their inputs from the loop, not from topics: the readers
+    are the recorder's and the launcher's only (and ``loop_status`` has its publisher).
+    """
     r = 1 if record else 0
+    if container:
+        needs = {t: (1, r) for t in ("strain", "potentiometer", "state_estimate", "torque_command")}
+        needs.update(
+            {t: (1, r) for t in ("collision_isolation", "reference", "controller_status", "ground_truth")}
+        )
+        # the launcher follows loop_status, not /clock (3 kHz of deliveries cost it half a core)
+        needs.update({"collision": (1, 1 + r), "/clock": (1, r), "loop_status": (1, 1 + r)})
+        return needs
     needs = {
         "strain": (1 if sim else 0, 1 + r),
         "potentiometer": (1 if sim else 0, 1 + r),

@@ -63,6 +63,7 @@ from flexarm_launch.recording import (
     recorder_unmatched,
     recording_line,
     recording_report,
+    settle_recording,
 )
 from flexarm_launch.report_lines import summary_lines
 from flexarm_launch.scenario import Scenario, ScenarioError, load, truth_parameters
@@ -232,6 +233,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace, sig: _SignalState) -> int:
+    if args.container and (args.compose or args.no_sim):
+        print(
+            "flexarm launch: --container runs the simulator's loop itself: not with --compose or --no-sim",
+            file=sys.stderr,
+        )
+        return exit_codes.BAD_PARAMETER
     path = resolve_scenario(args.scenario)
     try:
         sc = load(path, args.set or [])
@@ -283,10 +290,11 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
     mon: GraphMonitor | None = None
     print(
         f"flexarm launch: {sc['name']} ({sc.source}), {sc['mode']}, {sc['duration']} s, "
-        f"{'separate processes' if not args.compose else 'composed'}{'' if sim else ', no simulator'}",
+        f"{'loop container' if args.container else 'composed' if args.compose else 'separate processes'}"
+        f"{'' if sim else ', no simulator'}",
         file=sys.stderr,
     )
-    stop_order = ["composed", "plant", "smc", "ukf", "recorder"]
+    stop_order = ["container", "composed", "plant", "smc", "ukf", "recorder"]
     try:
         try:
             if record_dir is not None:
@@ -305,7 +313,9 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
                         *recorder_options,
                     ],
                 )
-            if args.compose:
+            if args.container:
+                group.start("container", [sys.executable, "-m", "flexarm_launch.container", *ros_args])
+            elif args.compose:
                 nodes = ["plant", "ukf", "smc"] if sim else ["ukf", "smc"]
                 group.start(
                     "composed", [sys.executable, "-m", "flexarm_launch.compose", ",".join(nodes), *ros_args]
@@ -316,9 +326,9 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
         except FileNotFoundError as exc:
             print(f"flexarm launch: {exc}", file=sys.stderr)
             return exit_codes.BAD_PARAMETER
-        mon = GraphMonitor(ns, "/clock" if sim else "strain")
+        mon = GraphMonitor(ns, "loop_status" if args.container else "/clock" if sim else "strain")
         # 1. wait until all pairs are matched (and the recorder has matched every publisher)
-        needs = graph_needs(record_dir is not None, sim)
+        needs = graph_needs(record_dir is not None, sim, container=args.container)
         rec_topics = [mon.topic(t) for t, (npub, _) in needs.items() if npub >= 1]
 
         def missing_now() -> list[str]:
@@ -368,7 +378,7 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
             progress.update(mon.sim_time)
             dead = group.dead()
             if sim:
-                plant = next(c for c in group.children if c.name in ("plant", "composed"))
+                plant = next(c for c in group.children if c.name in ("plant", "composed", "container"))
                 if plant in dead:
                     outcome = plant_exit_outcome(plant.poll())
                     if outcome == "crash":
@@ -391,10 +401,10 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
                     )
                     break
         wall = time.monotonic() - t_wall0
-        mon.spin(0.5)  # the last messages reach the recorder
+        settle_recording(status_file if record_dir else None, mon.spin)  # the recorder took everything
         progress.update(mon.sim_time, final=True)
         sig.stopping = True  # from here a signal no longer aborts: the stop below is the clean one
-        codes = group.stop_all(order=["composed", "smc", "ukf", "plant", "recorder"])
+        codes = group.stop_all(order=["container", "composed", "smc", "ukf", "plant", "recorder"])
         if range_stop is not None:
             codes.pop(plant.name, None)  # its code 4 is the range stop, reported below
         bad = {k: v for k, v in codes.items() if v not in (0, None)}
@@ -405,7 +415,20 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
             print(f"flexarm launch: run stopped by the plant's range check: {range_stop}", file=sys.stderr)
             rc = EXIT_RANGE_STOP
         recording = recording_report(record_dir, recorder_status(status_file)) if record_dir else None
-        _summary(sc, record_dir, mon, wall, args, stopped_by_range_check=range_stop, recording=recording)
+        loop_line = None
+        if args.container:  # the container's closing line: latency, overruns, real-time factor
+            lines = [ln for ln in plant.log_tail(60).splitlines() if "loop: " in ln]
+            loop_line = lines[-1][lines[-1].index("loop: ") :] if lines else None
+        _summary(
+            sc,
+            record_dir,
+            mon,
+            wall,
+            args,
+            stopped_by_range_check=range_stop,
+            recording=recording,
+            loop=loop_line,
+        )
         if sig.exit_code is not None:
             return sig.exit_code
         return rc
@@ -488,6 +511,7 @@ def _summary(
     *,
     stopped_by_range_check: str | None = None,
     recording: dict[str, Any] | None = None,
+    loop: str | None = None,
 ) -> None:
     lines = [
         f"simulated {mon.sim_time:.3f} s in {wall:.2f} s wall (real-time factor {mon.sim_time / wall:.2f})"
@@ -514,6 +538,8 @@ def _summary(
         scheduled_impact_s=None if col is None else float(col["time"]),
         mode=sc["mode"],
     )
+    if loop is not None:
+        lines.append(loop)
     if recording is not None:
         lines.append(recording_line(recording))
     if record_dir is not None:
@@ -542,6 +568,11 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--mode", choices=("lockstep", "realtime"), help="override the scenario's timing mode")
     p.add_argument(
         "--compose", action="store_true", help="run plant, ukf and smc in one process on one executor"
+    )
+    p.add_argument(
+        "--container",
+        action="store_true",
+        help="the loop container: read -> ukf -> smc -> write in one thread, topics after the write",
     )
     p.add_argument(
         "--no-sim",

@@ -5,13 +5,17 @@
 ``check_record_dir`` refuses a directory ``--overwrite`` must not delete (anything but a flexarm
 bag: ``metadata.yaml`` of a rosbag2 bag and/or ``.mcap`` files the recorder wrote, with nothing
 but the files a run puts there; never ``.``, a directory holding it, the home directory or ``/``).
-The recorder's status file says which topics it has matched (the plant starts only once all are)
-and how many messages each publisher sent that the bag lacks (``recording_report``).
+The recorder's status file says which topics it has matched (the plant starts only once all are),
+whether it has taken everything in flight (``settle_recording``: the launcher stops the nodes only
+then) and how many messages each publisher sent that the bag lacks (``recording_report``).
 """
 
 from __future__ import annotations
 
 import json
+import os
+import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -113,6 +117,72 @@ def recorder_unmatched(status: dict[str, Any] | None, topics: list[str]) -> list
     """Topics whose publisher the recorder's subscription has not matched yet."""
     matched = (status or {}).get("matched", {})
     return [t for t in topics if int(matched.get(t, 0)) < 1]
+
+
+#: After the run the launcher waits until every poll of the recorder for this long left nothing waiting.
+SETTLE_QUIET_S = 0.5
+#: ... at most this long; then it stops the nodes anyway (the recorder's own stop takes the rest).
+SETTLE_MAX_S = 60.0
+
+
+def recorder_settled(status: dict[str, Any] | None, since: float, quiet_s: float = SETTLE_QUIET_S) -> bool:
+    """True if the recorder's polls have left nothing waiting for ``quiet_s`` s, all after ``since``.
+
+    ``since`` and the status's times are ``time.monotonic()`` (CLOCK_MONOTONIC, one clock for every
+    process of the machine): the recorder's own poll times, so a recorder that is not scheduled
+    (a loaded machine) is never taken for one that has caught up.
+    """
+    p = (status or {}).get("progress") or {}
+    caught_up, polled = p.get("caught_up_since"), p.get("polled")
+    if caught_up is None or polled is None or p.get("behind"):
+        return False
+    return float(polled) - max(float(caught_up), since) >= quiet_s
+
+
+def settle_recording(
+    status_file: Path | None,
+    spin: Callable[[float], Any],
+    *,
+    quiet_s: float = SETTLE_QUIET_S,
+    max_s: float = SETTLE_MAX_S,
+    idle_s: float = 0.5,
+) -> bool:
+    """At the end of a run, before the nodes are stopped: spin until the recorder has taken everything.
+
+    A node that is stopped takes along what its writer holds and no reader has acknowledged: the
+    samples of a recorder that fell behind (its keep-all history full, docs/design.md "QoS"). So the
+    launcher waits (``spin(0.05)`` meanwhile) until :func:`recorder_settled` says so, ``max_s`` s at
+    most or until the recorder's process is gone; without a recording (``status_file`` None) it
+    spins ``idle_s``. Returns False if it gave up.
+    """
+    if status_file is None:
+        spin(idle_s)
+        return True
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < max_s:
+        status = recorder_status(status_file)
+        if recorder_settled(status, t0, quiet_s):
+            return True
+        pid = int((status or {}).get("pid") or 0)
+        if pid and not _alive(pid):
+            return False
+        spin(0.05)
+    return False
+
+
+def _alive(pid: int) -> bool:
+    """True while process ``pid`` exists and has not exited (a zombie not yet reaped counts as gone)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return True
+    return stat.rpartition(")")[2].split()[:1] != ["Z"]
 
 
 def recording_report(record_dir: Path | None, status: dict[str, Any] | None) -> dict[str, Any] | None:

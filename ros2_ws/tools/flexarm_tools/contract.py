@@ -22,6 +22,7 @@ CONTRACT_TYPES: dict[str, str] = {
     "ground_truth": "flexarm_msgs/msg/ArmState",
     "reference": "geometry_msgs/msg/PointStamped",
     "controller_status": "flexarm_msgs/msg/ControllerStatus",
+    "loop_status": "flexarm_msgs/msg/LoopStatus",
 }
 
 CLOCK_TOPIC = "/clock"

@@ -6,7 +6,8 @@ Usage::
 
     python -m flexarm_tools.recorder --out DIR [--namespace /flexarm] [--topics T ...]
         [--chunk-size BYTES] [--flush-interval S] [--log-time stamp|receive] [--depth N]
-        [--duration S] [--ready-file PATH] [--status-file PATH] [--poll-interval S] [--ros-args ...]
+        [--duration S] [--ready-file PATH] [--status-file PATH] [--poll-interval S]
+        [--pause-file PATH] [--ros-args ...]
 
 Subscriptions are raw (``raw=True``): messages are never deserialized. They are created
 at start, before any publisher exists, for every topic of the contract of
@@ -25,18 +26,28 @@ writes ``--ready-file`` (JSON: pid, bag, topics). ``--status-file`` (JSON, repla
 atomically) says, from the recorder's own subscriptions, how many publishers each topic has
 *matched* (``matched``), and is rewritten whenever that changes: ``flexarm launch`` starts the
 plant only once every topic of the graph has its publisher matched there (a recording complete
-from k = 0). At the end it also holds the counts (``received``) and losses (``lost``).
+from k = 0). Its ``progress`` (rewritten every 0.1 s: messages ``received``, monotonic times of the
+``last_message`` and of the last poll, ``behind`` when that poll left messages waiting,
+``caught_up_since`` the time since which no poll did) tells the launcher when the recorder has
+taken everything in flight, before it stops the nodes
+(:func:`flexarm_launch.recording.settle_recording`). At the end it also holds the counts
+(``received``) and losses (``lost``).
 
 Ending: SIGINT or SIGTERM (or ``--duration`` seconds) finishes the bag: the recorder
-keeps taking the messages still in flight until none came for 0.2 s (2 s at most; a
+keeps taking the messages still in flight until none came for 0.2 s, or, after 2 s, until a
+poll empties every subscription (a backlog is taken to the end, not cut at 2 s; 30 s at most; a
 second signal stops at once), then writes the last chunk, the ``rosbag2`` metadata
 record, summary, footer and ``metadata.yaml``, and exits 0. After SIGKILL the bag
 holds every flushed chunk; ``flexarm_tools.bag.recover(DIR)`` rewrites it complete.
 
 QoS: reliable, transient local, keep all (``--depth 0``, the default; ``--depth N``: keep
-last N) for every topic: the subscription never drops a sample it has not taken (the writer's
-own history, DATA_QOS keep last 1000, bounds what a reader that falls behind can still get;
-transient local also delivers the samples a publisher sent just before the match). A topic on which a
+last N) for every topic: the subscription never drops a sample it has not taken, and transient
+local also delivers the samples a publisher sent just before the match. A keep-all reader stores
+5000 samples per topic (Fast DDS's default resource limit) and acknowledges only what it stored,
+so a recorder that falls behind holds the writers' histories (``flexarm_sim.ros_common.data_qos``):
+in lockstep the plant's keep-all writers then wait for it (the loop slows down, nothing is lost),
+and the ukf's and smc's keep-last 10000 writers hold what that leaves behind; in realtime the
+keep-last 1000 writers never wait, and what they drop is counted here. A topic on which a
 publisher offers only best effort or only volatile durability is subscribed again with
 that (the graph is checked every 0.25 s; what it sent before is lost). Messages
 missing between the first and the last received of a publisher (gaps in the publication
@@ -44,6 +55,12 @@ sequence numbers) are counted, logged and written to the bag's ``custom_data``
 (``flexarm.sequence_gaps``). ``flexarm.messages_lost`` (JSON ``{topic: n}``, always written)
 also counts what a publisher sent before the first message received (a writer's sequence
 numbers start at 1): every message lost between a publisher's start and its last received one.
+
+Testing aid: while ``--pause-file`` (default: the environment's ``FLEXARM_RECORDER_PAUSE_FILE``,
+so that a launched recorder can be paused too) exists the recorder takes nothing (a recorder stuck
+on a slow disk): its subscriptions go on receiving into their histories, and once those are full
+the writers' flow control or losses show (``tests/faults/test_under_load.py``). A stop request
+ends the pause.
 
 Flush policy (what a SIGKILL of the recorder can lose): the chunk in progress is closed and
 handed to the OS (``write``, no fsync; a killed process loses nothing the OS holds) after
@@ -80,9 +97,13 @@ from .contract import CLOCK_TOPIC, CONTRACT_TYPES, DEFAULT_NAMESPACE, contract_t
 #: Messages one poll takes from one subscription at most (fairness between topics).
 DRAIN_MAX = 2000
 #: After SIGINT/SIGTERM the recorder goes on taking messages until none came for
-#: STOP_QUIET_S, for STOP_GRACE_S at most (a second signal stops at once).
+#: STOP_QUIET_S; after STOP_GRACE_S it stops at the first poll that emptied every subscription
+#: (what comes later is new traffic), after STOP_MAX_S in any case (a second signal stops at once).
 STOP_QUIET_S = 0.2
 STOP_GRACE_S = 2.0
+STOP_MAX_S = 30.0
+#: How often the status file's ``progress`` is rewritten (s).
+PROGRESS_PERIOD_S = 0.1
 #: How often the graph is checked for new topic types and best-effort publishers (s).
 GRAPH_CHECK_S = 0.25
 
@@ -102,6 +123,7 @@ class RecorderConfig:
     ready_file: Path | None = None
     status_file: Path | None = None
     poll_interval: float = 0.01
+    pause_file: Path | None = None
     handle_signals: bool = True
 
 
@@ -165,6 +187,13 @@ def parse_args(argv: Sequence[str] | None = None) -> tuple[RecorderConfig, list[
         "--status-file", type=Path, default=None, help="JSON file: matched publishers per topic, final counts"
     )
     p.add_argument("--poll-interval", type=float, default=0.01, help="s between takes (default 0.01)")
+    env_pause = os.environ.get("FLEXARM_RECORDER_PAUSE_FILE")
+    p.add_argument(
+        "--pause-file",
+        type=Path,
+        default=Path(env_pause) if env_pause else None,
+        help="testing aid: take nothing while this file exists",
+    )
     a = p.parse_args(own)
     cfg = RecorderConfig(
         out=a.out,
@@ -178,6 +207,7 @@ def parse_args(argv: Sequence[str] | None = None) -> tuple[RecorderConfig, list[
         ready_file=a.ready_file,
         status_file=a.status_file,
         poll_interval=a.poll_interval,
+        pause_file=a.pause_file,
     )
     return cfg, ros
 
@@ -230,6 +260,10 @@ def make_recorder_node(cfg: RecorderConfig, context: Any = None) -> Any:
             self._last_graph_check = 0.0
             self._matched: dict[str, int] = {}
             self._all_matched = False
+            self._behind = False  # the last poll left messages waiting (a subscription gave DRAIN_MAX)
+            self._last_poll = time.monotonic()
+            self._caught_up_since: float | None = self._last_poll  # since then no poll was behind
+            self._progress_written = 0.0
             for topic, typ in cfg.topics.items():
                 if typ is None:
                     self._pending[topic] = None
@@ -277,13 +311,29 @@ def make_recorder_node(cfg: RecorderConfig, context: Any = None) -> Any:
 
         def _poll(self) -> None:
             """Timer: take every waiting message; stop when asked; flush; check the graph."""
-            for topic, sub in self._subs.items():
-                self._drain(topic, sub)
+            behind = False
+            paused = cfg.pause_file is not None and self._stop_requested is None and cfg.pause_file.exists()
+            for topic, sub in list(self._subs.items()) if not paused else ():
+                behind = self._drain(topic, sub) or behind
+            behind = behind or paused
             now = time.monotonic()
+            self._behind, self._last_poll = behind, now
+            if behind:
+                self._caught_up_since = None
+            elif self._caught_up_since is None:
+                self._caught_up_since = now
             if self._stop_requested is not None:
-                if now - self._last_message >= STOP_QUIET_S or now - self._stop_requested >= STOP_GRACE_S:
+                waited = now - self._stop_requested
+                if (
+                    now - self._last_message >= STOP_QUIET_S
+                    or (waited >= STOP_GRACE_S and not behind)
+                    or waited >= STOP_MAX_S
+                ):
                     self._shutdown()
                     return
+            if cfg.status_file is not None and now - self._progress_written >= PROGRESS_PERIOD_S:
+                self._progress_written = now
+                self.write_status()
             self.writer.maybe_flush(slack=cfg.poll_interval / 2)  # at the latest one poll after a message
             if now - self._last_graph_check >= GRAPH_CHECK_S:
                 self._last_graph_check = now
@@ -309,7 +359,18 @@ def make_recorder_node(cfg: RecorderConfig, context: Any = None) -> Any:
             """Write ``--status-file`` (atomically): matched publishers; at the end counts and losses."""
             if cfg.status_file is None:
                 return
-            doc: dict[str, Any] = {"pid": os.getpid(), "bag": str(cfg.out), "matched": self._matched}
+            doc: dict[str, Any] = {
+                "pid": os.getpid(),
+                "bag": str(cfg.out),
+                "matched": self._matched,
+                "progress": {
+                    "received": self.received,
+                    "last_message": self._last_message if self.received else None,
+                    "polled": self._last_poll,
+                    "behind": self._behind,
+                    "caught_up_since": self._caught_up_since,
+                },
+            }
             if final:
                 doc.update(
                     final=True,
@@ -325,16 +386,18 @@ def make_recorder_node(cfg: RecorderConfig, context: Any = None) -> Any:
             except OSError as exc:
                 print(f"[flexarm_recorder] cannot write {cfg.status_file}: {exc}", file=sys.stderr)
 
-        def _drain(self, topic: str, sub: Any) -> None:
+        def _drain(self, topic: str, sub: Any) -> bool:
+            """Take up to DRAIN_MAX waiting messages of ``topic``; True if it took that many."""
             for _ in range(DRAIN_MAX):
                 try:
                     with sub.handle:
                         taken = sub.handle.take_message(sub.msg_type, True)
                 except Exception:  # noqa: BLE001 (context shut down while taking)
-                    return
+                    return False
                 if taken is None:
-                    return
+                    return False
                 self._record(topic, taken[0], taken[1])
+            return True
 
         def _check_graph(self) -> None:
             """Subscribe topics whose type appeared; weaken the QoS where a publisher needs it."""

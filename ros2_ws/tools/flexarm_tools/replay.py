@@ -9,7 +9,10 @@ Usage::
         [--wait-timeout S] [--settle S] [--lockstep TOPIC] [--lockstep-timeout S]
         [--time-offset S] [--ros-args ...]
 
-Publishers: reliable, transient local (the contract's DATA_QOS), keep last 1000.
+Publishers: the graph's writers (``flexarm_sim.ros_common.data_qos``), reliable and transient
+local: with ``--lockstep`` or ``--rate 0`` keep all with flow control, like the lockstep plant (a
+slow keep-all reader, the recorder, slows the replay down instead of losing messages); on the
+recorded timing keep last 1000, like a driver (nothing waits; the recorder counts what it loses).
 Messages go out as the recorded serialized CDR (``Publisher.publish(bytes)``), never
 deserialized, in log-time order (stable: equal times keep the recorded order). ``--rate``
 scales the recorded timing (2 = twice as fast); ``--rate 0`` publishes as fast as
@@ -261,6 +264,7 @@ def _replay(
     import signal
 
     import rclpy
+    from flexarm_sim.ros_common import data_publisher
     from rclpy.duration import Duration
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -268,14 +272,10 @@ def _replay(
     rclpy.init(args=["flexarm_replay", *ros_args])
     signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
     node = rclpy.create_node("flexarm_replay")
-    # the contract's DATA_QOS (transient local) with a deeper history: matches volatile and
-    # transient-local readers alike
-    qos = QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=1000,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL,
-    )
+    # the graph's writers (data_qos, transient local: matches volatile and transient-local readers):
+    # paced (--lockstep) or as fast as possible (--rate 0) like the lockstep plant, keep all with flow
+    # control (a slow recorder slows the replay); on the recorded timing like a driver, keep last 1000
+    mode = "lockstep" if a.lockstep or a.rate <= 0 else "realtime"
     # volatile: compatible with any echo publisher; the start waits until the echo's publisher is
     # matched too (below), so the first echo (e.g. torque_command(0)) is not lost to discovery
     echo_qos = QoSProfile(
@@ -291,9 +291,9 @@ def _replay(
     code = 0
     try:
         pubs = {
-            src: node.create_publisher(_message_class(typ), dst, qos) for src, (dst, typ) in routes.items()
+            src: data_publisher(node, _message_class(typ), dst, mode) for src, (dst, typ) in routes.items()
         }
-        clock_pub = node.create_publisher(_message_class(CLOCK_TYPE), CLOCK_TOPIC, qos) if a.clock else None
+        clock_pub = data_publisher(node, _message_class(CLOCK_TYPE), CLOCK_TOPIC, mode) if a.clock else None
         echo = _Echo()
         if a.lockstep:
             target = remap(join_topic(bag_ns, a.lockstep), bag_ns, a.namespace)

@@ -8,7 +8,9 @@ possible) and writes ``--log`` (JSON: topic counts, per-sample publish wall time
 end. Every topic is reliable and transient local like the contract's DATA_QOS, with a
 history of ``--depth`` (default 1000, so that DDS can always repair a loss on a loaded
 machine); ``--clock-best-effort`` publishes ``/clock`` best effort and volatile instead
-(like rclpy's ClockQoS).
+(like rclpy's ClockQoS). ``--mode lockstep|realtime`` uses the graph's own writers instead
+(``flexarm_sim.ros_common.data_publisher``: keep all with flow control, or keep last 1000), and
+the log then also holds ``flow_wait_s``, how long the writes waited for a reader.
 One CollisionEvent is published, at k = N // 2.
 """
 
@@ -128,10 +130,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--period", type=float, default=0.001)
     ap.add_argument("--log", default=None)
     ap.add_argument("--started", default=None, help="file written when publishing starts")
+    ap.add_argument("--published", default=None, help="file written once the last sample is published")
     ap.add_argument("--wait-timeout", type=float, default=20.0)
     ap.add_argument("--ack-timeout", type=float, default=5.0, help="s to wait for acks at the end")
     ap.add_argument("--depth", type=int, default=1000)
     ap.add_argument("--clock-best-effort", action="store_true")
+    ap.add_argument("--mode", choices=("lockstep", "realtime"), default=None, help="the graph's own writers")
     a = ap.parse_args(argv)
     rclpy.init()
     node = rclpy.create_node("synthetic_publisher")
@@ -144,7 +148,12 @@ def main(argv: list[str] | None = None) -> int:
     pubs = {}
     for key, cls in TYPES.items():
         name = key if key.startswith("/") else f"{a.namespace}/{key}"
-        pubs[key] = node.create_publisher(cls, name, clock_qos if key == "/clock" else data_qos)
+        if a.mode is not None:
+            from flexarm_sim.ros_common import data_publisher
+
+            pubs[key] = data_publisher(node, cls, name, a.mode)
+        else:
+            pubs[key] = node.create_publisher(cls, name, clock_qos if key == "/clock" else data_qos)
     deadline = time.monotonic() + a.wait_timeout
     while any(p.get_subscription_count() < 1 for p in pubs.values()):
         if time.monotonic() > deadline:
@@ -167,12 +176,16 @@ def main(argv: list[str] | None = None) -> int:
             counts[key] += 1
         wall.append(time.time_ns())
     t_pub = time.monotonic()
+    if a.published:
+        with open(a.published, "w", encoding="utf-8") as f:
+            f.write(str(time.time_ns()))
     for p in pubs.values():
         p.wait_for_all_acked(rclpy.duration.Duration(seconds=a.ack_timeout))
     t_ack = time.monotonic()
     if a.log:
         with open(a.log, "w", encoding="utf-8") as f:
-            json.dump({"counts": counts, "wall_ns": wall, "dt_ns": DT_NS}, f)
+            flow = sum(getattr(p, "flow_wait_s", 0.0) for p in pubs.values())
+            json.dump({"counts": counts, "wall_ns": wall, "dt_ns": DT_NS, "flow_wait_s": flow}, f)
     node.destroy_node()
     rclpy.try_shutdown()
     t_end = time.monotonic()

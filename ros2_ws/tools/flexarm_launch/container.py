@@ -1,0 +1,349 @@
+# Copyright 2026 flexarm developers
+# SPDX-License-Identifier: Apache-2.0
+"""The loop container: read -> ukf step -> smc step -> write in one thread, topics after the write.
+
+``flexarm launch SCENARIO --container`` runs it; by hand::
+
+    python -m flexarm_launch.container [--hardware sim|module:Class] [--status-period N]
+        [--priority P] --ros-args --params-file F -r __ns:=/flexarm
+
+ros2_control's answer to the paper's 1 ms period: the hardware is an in-process interface
+(:class:`flexarm_sim.hardware.HardwareInterface`: ``read()`` / ``write()``) and the control chain
+is called directly, in one thread, with no DDS hop on the loop path. The ukf and smc are the
+same node classes that ``ros2 run`` starts (their parameters, services and topics), with their
+subscriptions taken away: the loop calls their callbacks with the messages they would have
+received (``_on_strain``, ``_on_potentiometer``, ``_on_collision``, ``_on_estimate``,
+``_on_torque``), in the order a lockstep graph delivers them, so the container and the separate
+graph compute the same thing. Each node queues what it publishes (``FlexarmNode.outbox``); the
+loop publishes all of it after ``write``: every contract topic is still there for the recorder
+and for telemetry, off the critical path. The simulator (``--hardware sim``, the default) is the
+plant node's own ``SimDriver``, with the plant node publishing ``strain``, ``potentiometer``,
+``ground_truth`` and ``/clock`` and serving ``inject_collision`` and ``plant/start``.
+
+One thread, one executor: every :data:`SPIN_EVERY` cycles the loop runs the executor once
+without waiting (services, the nodes' timers), so no lock is needed anywhere. Timing (``loop_timing.py``):
+
+* ``lockstep`` (the plant's ``mode``): cycles back to back, as fast as the chain runs;
+* ``realtime``: cycle k starts at T0 + k·dt of the wall clock (absolute deadlines); its write is
+  on time when it comes before T0 + (k+1)·dt. SCHED_FIFO at ``--priority`` (default: the plant's
+  ``realtime_priority``) and 1 ns timer slack where the OS permits, normal scheduling otherwise
+  (logged).
+
+Per cycle the read -> write latency, wake-up lateness and deadline overruns are measured,
+published every ``--status-period`` samples on ``loop_status`` (``flexarm_msgs/LoopStatus``)
+and logged at the end (the line ``loop:`` that ``flexarm launch`` prints in its summary).
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import importlib
+import signal
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+from flexarm_launch.loop_timing import LoopStats, Schedule, realtime_scheduling
+from flexarm_sim import exit_codes
+
+#: Cycles between two runs of the executor (services, timers): one costs ~150 µs here, as much
+#: as the whole control chain, so not every cycle; a service waits at most this many periods.
+SPIN_EVERY = 10
+
+#: ``--hardware`` short names.
+HARDWARE = {"sim": "flexarm_sim.hardware.sim_driver:SimDriver"}
+
+
+def load_hardware(spec: str) -> type:
+    """The driver class of ``spec`` (``sim`` or ``module:Class``), a HardwareInterface subclass."""
+    from flexarm_sim.hardware import HardwareInterface
+
+    path = HARDWARE.get(spec, spec)
+    module, sep, name = path.partition(":")
+    if not sep:
+        raise ValueError(f"--hardware: expected 'sim' or module:Class, got {spec!r}")
+    cls = getattr(importlib.import_module(module), name, None)
+    if not (isinstance(cls, type) and issubclass(cls, HardwareInterface)):
+        raise ValueError(f"--hardware: {path} is not a HardwareInterface subclass")
+    return cls
+
+
+class LoopContainer:
+    """The loop of one process: driver, ukf and smc nodes, telemetry (the plant node).
+
+    Parameters
+    ----------
+    plant : the plant node in container mode (``PlantNode(in_container=True)``): its ``driver``
+        is the hardware, it publishes the sensor topics and holds the start and range logic.
+    ukf, smc : the estimator and controller nodes (subscriptions removed by :meth:`detach`).
+    status_pub : publisher of ``loop_status``; status_period : samples per ``loop_status``.
+    """
+
+    def __init__(
+        self,
+        plant: Any,
+        ukf: Any,
+        smc: Any,
+        status_pub: Any,
+        hardware: str,
+        status_period: int = 100,
+        spin_ns: int = 0,
+    ):
+        from flexarm_msgs.msg import LoopStatus
+
+        self.spin_ns = int(spin_ns)  # realtime: the last part of each wait spent spinning (Schedule)
+        self.plant, self.ukf, self.smc = plant, ukf, smc
+        self.driver = plant.driver
+        self.mode = plant.cfg.mode
+        self.last_k = int(plant.cfg.samples)
+        self.dt_ns = int(self.driver.dt_ns)
+        self.status_pub = status_pub
+        self.stats = LoopStats(window=max(1, int(status_period)))
+        self.missing_commands = 0  # cycles whose chain gave no command (zero torque written)
+        self.realtime_scheduling = False
+        self._status = LoopStatus()
+        self._status.mode = self.mode
+        self._status.hardware = hardware
+        self._status.period = self.dt_ns * 1e-9
+        self._out: list[tuple[Any, Any]] = []
+        self._sim = hasattr(self.driver, "snapshot")
+        self._zero = np.zeros(2)
+        self.wall_s = 0.0
+
+    @staticmethod
+    def detach(node: Any) -> None:
+        """Remove a node's subscriptions: the loop hands it its inputs (no second copy over DDS)."""
+        for sub in list(node.subscriptions):
+            node.destroy_subscription(sub)
+
+    # ------------------------------------------------------------------ one cycle
+    def cycle(self, k: int, due_ns: int | None = None, wake_late_ns: int = 0) -> None:
+        """Sample k: read -> ukf -> smc -> write; then publish everything the nodes queued."""
+        out = self._out
+        out.clear()
+        nodes = (self.plant, self.ukf, self.smc)
+        for n in nodes:
+            n.outbox = out
+        try:
+            sample = self.driver.read()
+            t_read = time.perf_counter_ns()
+            # the simulator's truth of sample k, computed after the write (a real arm has none)
+            snapshot = self.driver.snapshot() if self._sim else None
+            self.plant.publish_sensors(sample)  # strain, potentiometer (queued)
+            strain, joint = self.plant.sensor_messages
+            self.ukf._on_strain(strain)  # noqa: SLF001 - the callbacks a subscription would call
+            self.ukf._on_potentiometer(joint)  # noqa: SLF001
+            n_ukf = len(out)
+            est = [m for p, m in out if p is self.ukf.pub_est]
+            for ev in [m for p, m in out if p is self.ukf.pub_col]:
+                self.smc._on_collision(ev)  # noqa: SLF001 - the event first, as the smc waits for it
+            for m in est:
+                self.smc._on_estimate(m)  # noqa: SLF001
+            if self.smc._deferred is not None:  # noqa: SLF001 - nothing more can arrive in-process
+                self.smc._flush_deferred()  # noqa: SLF001
+            cmd = [m for p, m in out[n_ukf:] if p is self.smc.pub_cmd]
+            torque = np.asarray(cmd[-1].torque, dtype=float) if cmd else self._zero
+            if not cmd:
+                self.missing_commands += 1
+            t_write = time.perf_counter_ns()
+            if k < self.last_k and not self.plant.halted:
+                self.driver.write(sample.stamp_ns, torque)
+            for m in cmd:
+                self.ukf._on_torque(m)  # noqa: SLF001 - the command, as the ukf receives it in the graph
+            self.plant.publish_truth(sample, snapshot)  # ground_truth, /clock; the range check
+        finally:
+            for n in nodes:
+                n.outbox = None
+        overrun = due_ns is not None and time.monotonic_ns() >= due_ns + self.dt_ns
+        try:
+            for pub, msg in out:  # off the critical path
+                pub.publish(msg)
+        except Exception:  # rclpy: InvalidHandle / RCLError once SIGINT/SIGTERM shut the context down
+            if self.plant.context.ok():
+                raise
+            return
+        # every window, and after the first cycle (its stamp is t0 for whoever follows loop_status)
+        if self.stats.add(t_write - t_read, wake_late_ns, overrun) or self.stats.samples == 1:
+            self.publish_status(sample.stamp_ns)
+
+    def publish_status(self, stamp_ns: int) -> None:
+        """``loop_status`` of the window that just ended."""
+        s = self._status
+        s.header.stamp.sec, s.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
+        f = self.stats.window_figures()
+        s.samples = self.stats.samples
+        s.latency_p50_us, s.latency_p99_us = f["latency_p50_us"], f["latency_p99_us"]
+        s.latency_max_us, s.wake_late_p99_us = f["latency_max_us"], f["wake_late_p99_us"]
+        s.deadline_overruns = self.stats.overruns
+        c = self.driver.counters
+        s.late_writes, s.missed_writes, s.skipped_samples = c.late_writes, c.missed_writes, c.skipped_samples
+        s.realtime_scheduling = self.realtime_scheduling
+        self.status_pub.publish(s)
+
+    # ------------------------------------------------------------------ the run
+    def run(self, executor: Any, alive: Any) -> None:
+        """All samples k = 0..K (or until the range check, a fault or shutdown)."""
+        from flexarm_sim.hardware import DriverError
+
+        # A driver with a clock of its own paces the loop itself (its read waits for the next
+        # sample; a late write is counted by the driver): no sleeping here.
+        realtime = self.mode == "realtime" and self.driver.clock_ns() is None
+        sched = Schedule(self.dt_ns, spin_ns=self.spin_ns)
+        t0 = time.monotonic()
+        k = 0  # sample
+        j = 0  # wall-clock period (realtime): j >= k, the periods lost to stalls in between
+        gc.collect()
+        gc.freeze()  # what exists now is never scanned again: shorter collections in the loop
+        try:
+            while k <= self.last_k and alive() and not self.plant.halted and not self.plant.done:
+                if realtime:
+                    late = sched.sleep_until(sched.due(j))
+                    if late >= self.dt_ns:
+                        # Woken after the whole period (a stall): those periods are lost, counted as
+                        # overruns, and the loop goes on with the current one instead of running
+                        # cycles back to back to catch up (which would make every later one late too).
+                        lost = late // self.dt_ns
+                        j += lost
+                        self.stats.lose(lost)
+                        late -= lost * self.dt_ns
+                    self.cycle(k, sched.due(j), late)
+                    j += 1
+                else:
+                    self.cycle(k)
+                k += 1
+                if k % SPIN_EVERY == 0:  # services, timers: between cycles, in the same thread
+                    executor.spin_once(timeout_sec=0)
+        except DriverError as exc:
+            self.plant._on_fault(exc)  # noqa: SLF001 - the plant's own fault handling (exit 1 or 4)
+        finally:
+            gc.unfreeze()
+        self.wall_s = time.monotonic() - t0
+
+    def summary(self) -> str:
+        """The closing line: latency, overruns, on-time share, real-time factor."""
+        f = self.stats.run_figures()
+        n = self.stats.samples
+        rtf = (n * self.dt_ns * 1e-9) / self.wall_s if self.wall_s > 0 else float("nan")
+        c = self.driver.counters
+        return (
+            f"loop: {self.mode}, {n} cycles in {self.wall_s:.2f} s (real-time factor {rtf:.2f}); "
+            f"read->write latency p50 {f['latency_p50_us']:.0f} us, p99 {f['latency_p99_us']:.0f} us, "
+            f"max {f['latency_max_us']:.0f} us; deadline overruns {self.stats.overruns} "
+            f"(periods lost {self.stats.periods_lost}) "
+            f"({f['on_time_pct']:.2f} % on time); wake-up lateness p99 {f['wake_late_p99_us']:.0f} us; "
+            f"missing commands {self.missing_commands}; driver late {c.late_writes}, "
+            f"missed {c.missed_writes}, skipped {c.skipped_samples}; "
+            f"SCHED_FIFO {'yes' if self.realtime_scheduling else 'no'}"
+        )
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; exit codes as the plant's (0 done, 2 bad parameter, 4 range stop, 1 failure)."""
+    import rclpy
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    cut = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
+    p = argparse.ArgumentParser(prog="flexarm container", description=__doc__.split("\n")[0])
+    p.add_argument("--hardware", default="sim", help="sim (default) or module:Class of a HardwareInterface")
+    p.add_argument("--status-period", type=int, default=100, help="samples per loop_status (100)")
+    p.add_argument(
+        "--priority", type=int, default=None, help="SCHED_FIFO priority (default: realtime_priority)"
+    )
+    p.add_argument(
+        "--hardware-params", metavar="FILE", help="YAML mapping for the driver's configure() (not sim)"
+    )
+    p.add_argument(
+        "--mode", choices=("lockstep", "realtime"), default="realtime", help="driver timing (not sim)"
+    )
+    p.add_argument(
+        "--duration", type=float, default=None, help="s of samples of a driver (default: until stopped)"
+    )
+    p.add_argument(
+        "--spin-us",
+        type=int,
+        default=0,
+        help="realtime: wait the last N us before a deadline busily (0: sleep)",
+    )
+    a = p.parse_args(argv[:cut])
+    sim = HARDWARE.get(a.hardware, a.hardware) == HARDWARE["sim"]
+    driver = None
+    if not sim:  # the simulator is configured by the plant node from its ROS parameters
+        try:
+            import yaml
+
+            driver = load_hardware(a.hardware)()
+            conf = yaml.safe_load(open(a.hardware_params, encoding="utf-8")) if a.hardware_params else {}
+            driver.configure(conf or {})
+        except (ValueError, ImportError, OSError, TypeError, AttributeError) as exc:
+            print(f"flexarm container: {exc}", file=sys.stderr)
+            return exit_codes.BAD_PARAMETER
+    rclpy.init(args=["flexarm_container", *argv[cut:]])
+    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    from flexarm_controller.smc_node import SmcNode
+    from flexarm_estimator.ukf_node import UkfNode
+    from flexarm_sim.plant_node import PlantNode
+    from flexarm_sim.ros_common import TOPICS, close_nodes, data_publisher, make_executor
+
+    from flexarm_msgs.msg import LoopStatus
+
+    nodes: list[Any] = []
+    ex = None
+    loop = None
+    try:
+        try:
+            if sim:
+                plant = PlantNode(in_container=True)
+            else:
+                from flexarm_launch.driver_telemetry import DriverRun, DriverTelemetry
+
+                last = round(a.duration / (driver.dt_ns * 1e-9)) if a.duration else 2**62
+                plant = DriverTelemetry(driver, DriverRun(a.mode, last, a.priority or 0))
+            nodes.append(plant)
+            if plant.done:  # a bad parameter, logged by the node
+                return plant.exit_code
+            nodes += [UkfNode(), SmcNode()]
+        except ValueError as exc:  # ParameterError / ConfigError: the message names the key
+            if getattr(exc, "key", None) is None:
+                raise
+            print(f"flexarm container: bad parameter: {exc}", file=sys.stderr)
+            return exit_codes.BAD_PARAMETER
+        _, ukf, smc = nodes
+        for n in (ukf, smc):
+            LoopContainer.detach(n)
+        status_pub = data_publisher(plant, LoopStatus, TOPICS["loop_status"], plant.cfg.mode)
+        loop = LoopContainer(
+            plant, ukf, smc, status_pub, a.hardware, a.status_period, spin_ns=a.spin_us * 1000
+        )
+        ex = make_executor("events")
+        for n in nodes:
+            ex.add_node(n)
+        log = plant.get_logger()
+        log.info(f"loop container: hardware {a.hardware}, {plant.cfg.mode}; waiting for the start")
+        while rclpy.ok() and not plant.started and not plant.done:
+            ex.spin_once(timeout_sec=0.05)
+        if not rclpy.ok() or plant.done:
+            return plant.exit_code
+        if plant.cfg.mode == "realtime":
+            prio = plant.cfg.realtime_priority if a.priority is None else a.priority
+            loop.realtime_scheduling, note = realtime_scheduling(prio)
+            log.info(f"loop thread: {note}")
+        loop.run(ex, rclpy.ok)
+        if loop.stats.pending and rclpy.ok():  # the last, partial window
+            loop.publish_status(loop.driver.last_sample.stamp_ns)
+        log.info(loop.summary())
+        if not plant.done and not plant.halted and rclpy.ok():
+            plant._on_finished(f"container finished: {loop.stats.samples} samples")  # noqa: SLF001
+        while rclpy.ok() and not plant.done:  # a range stop ends 0.3 s later (exit 4)
+            ex.spin_once(timeout_sec=0.05)
+        return max(int(getattr(n, "exit_code", 0) or 0) for n in nodes)
+    except KeyboardInterrupt:
+        return exit_codes.OK
+    finally:
+        close_nodes(nodes, ex)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
