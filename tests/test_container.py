@@ -10,7 +10,7 @@
   scenario has (link 2, another time and duration, another seed), so the same detection sample;
 * ``loop_status`` carries the loop's counters and timing, and the launcher prints its ``loop:`` line;
 * SIGINT / SIGTERM to the launcher stop the container and the recorder cleanly (130 / 143, every
-  child gone within 5 s, the bag complete); SIGTERM to the container itself ends the run early
+  child gone, the bag complete); SIGTERM to the container itself ends the run early
   and the bag is still closed.
 
 Own ROS domains 111-114; every process is stopped by pid (process group) at teardown.
@@ -245,10 +245,13 @@ def test_container_stops_cleanly_and_the_bag_is_closed(
     _wait(running, 90, "the container recording", p)
     container = next(k for k in kids if "flexarm_launch.container" in Path(f"/proc/{k}/cmdline").read_text())
     os.kill(p.pid if target == "launcher" else container, sig)
-    end = time.monotonic() + 5.0
+    # (the launcher's own 5 s bound is tests/faults/test_launcher_signals.py's; here the recorder
+    # also takes the container's backlog to the end before it closes the bag: a loaded machine
+    # needs longer)
+    end = time.monotonic() + 20.0
     while any(_alive(k) for k in kids) and time.monotonic() < end:
         time.sleep(0.05)
-    assert not [k for k in kids if _alive(k)], "children left after 5 s"
+    assert not [k for k in kids if _alive(k)], "children left after 20 s"
     assert p.wait(timeout=15) == code, p.log.read_text()
     counts = _bag_complete(bag)
     assert 20 < counts["/flexarm/strain"] < 30001  # stopped mid-run, what was published is there

@@ -9,8 +9,8 @@ end, also on failure). The QoS they check is ``flexarm_sim.ros_common.data_qos``
   of every per-sample topic from k = 0 (3001 of 3001), the summary and the bag's metadata say none
   was lost, the counters of the ukf and smc agree, and the collision is detected at k = 1001;
 * lockstep, ``--compose``, 7001 samples with the recorder paused (``--pause-file``: it takes
-  nothing, as if stuck on a slow disk) until the end: still complete (keep-last 1000 writers lost
-  ~1000 samples of every topic here: the recorder's history holds 5000);
+  nothing, as if stuck on a slow disk) until the end: still complete (keep-last 1000 writers would
+  lose what exceeds the recorder's 5000 and their own 1000: ~1000 samples of every topic here);
 * a keep-all (lockstep) writer against a paused recorder waits instead of losing (the flow
   control of ``DataPublisher``); a keep-last (realtime) one never waits, and the recorder counts
   exactly what it lost;

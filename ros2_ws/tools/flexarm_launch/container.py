@@ -187,6 +187,7 @@ class LoopContainer:
     def run(self, executor: Any, alive: Any) -> None:
         """All samples k = 0..K (or until the range check, a fault or shutdown)."""
         from flexarm_sim.hardware import DriverError
+        from rclpy.executors import ExternalShutdownException
 
         # A driver with a clock of its own paces the loop itself (its read waits for the next
         # sample; a late write is counted by the driver): no sleeping here.
@@ -215,7 +216,10 @@ class LoopContainer:
                     self.cycle(k)
                 k += 1
                 if k % SPIN_EVERY == 0:  # services, timers: between cycles, in the same thread
-                    executor.spin_once(timeout_sec=0)
+                    try:
+                        executor.spin_once(timeout_sec=0)
+                    except ExternalShutdownException:  # SIGINT/SIGTERM: a clean stop
+                        break
         except DriverError as exc:
             self.plant._on_fault(exc)  # noqa: SLF001 - the plant's own fault handling (exit 1 or 4)
         finally:
@@ -243,6 +247,7 @@ class LoopContainer:
 def main(argv: list[str] | None = None) -> int:
     """Entry point; exit codes as the plant's (0 done, 2 bad parameter, 4 range stop, 1 failure)."""
     import rclpy
+    from rclpy.executors import ExternalShutdownException
 
     argv = list(sys.argv[1:] if argv is None else argv)
     cut = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
@@ -339,7 +344,7 @@ def main(argv: list[str] | None = None) -> int:
         while rclpy.ok() and not plant.done:  # a range stop ends 0.3 s later (exit 4)
             ex.spin_once(timeout_sec=0.05)
         return max(int(getattr(n, "exit_code", 0) or 0) for n in nodes)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):  # SIGINT/SIGTERM while waiting: a clean stop
         return exit_codes.OK
     finally:
         close_nodes(nodes, ex)

@@ -120,7 +120,7 @@ def recorder_unmatched(status: dict[str, Any] | None, topics: list[str]) -> list
 
 
 #: After the run the launcher waits until every poll of the recorder for this long left nothing waiting.
-SETTLE_QUIET_S = 0.5
+SETTLE_QUIET_S = 0.3
 #: ... at most this long; then it stops the nodes anyway (the recorder's own stop takes the rest).
 SETTLE_MAX_S = 60.0
 
