@@ -13,6 +13,7 @@ stops it by pid on teardown, also when a test fails.
 from __future__ import annotations
 
 import atexit
+import contextlib
 import itertools
 import math
 import os
@@ -23,6 +24,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -197,3 +199,25 @@ def reference_run() -> dict[str, Any]:
         assert res.returncode == 0, res.stdout + res.stderr
         _reference.update(bag=bag, params=params_of_run(bag), stdout=res.stdout + res.stderr)
     return _reference
+
+
+@contextlib.contextmanager
+def cpu_hog_per_core() -> Iterator[list[subprocess.Popen]]:
+    """One busy-looping process per core while the block runs; each killed by pid on the way out."""
+    hogs = [
+        subprocess.Popen(
+            [sys.executable, "-c", "while True:\n    pass\n"],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+        for _ in range(os.cpu_count() or 1)
+    ]
+    try:
+        yield hogs
+    finally:
+        for h in hogs:
+            if h.poll() is None:
+                os.kill(h.pid, signal.SIGKILL)
+            h.wait(timeout=10)

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from faultlib import cpu_hog_per_core
 from test_launcher_signals import (
     SCEN,
     TOOLS_TEST,
@@ -115,23 +116,8 @@ def test_sigkill_of_the_recorder_loses_at_most_1_percent(procs: Procs, tmp_path:
 @pytest.fixture
 def cpu_hogs() -> Iterator[list[subprocess.Popen]]:
     """One busy-looping process per core, each stopped by pid at teardown."""
-    hogs = [
-        subprocess.Popen(
-            [sys.executable, "-c", "while True:\n    pass\n"],
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-            start_new_session=True,
-        )
-        for _ in range(os.cpu_count() or 1)
-    ]
-    try:
+    with cpu_hog_per_core() as hogs:
         yield hogs
-    finally:
-        for h in hogs:
-            if h.poll() is None:
-                os.kill(h.pid, signal.SIGKILL)
-            h.wait(timeout=10)
 
 
 def test_lockstep_recording_is_complete_from_k0_under_cpu_load(

@@ -29,7 +29,6 @@ Domains 102-107; every process is stopped by pid at teardown, also on failure.
 from __future__ import annotations
 
 import json
-import os
 import re
 import signal
 import subprocess
@@ -40,6 +39,7 @@ from typing import Any
 
 import pytest
 import yaml
+from faultlib import cpu_hog_per_core
 from test_launcher_signals import (
     SCEN,
     TOOLS_TEST,
@@ -82,23 +82,8 @@ DOMAINS = {
 @pytest.fixture(scope="module", autouse=True)
 def cpu_hogs() -> Iterator[list[subprocess.Popen]]:
     """One busy-looping process per core beside every test of the module; killed by pid at the end."""
-    hogs = [
-        subprocess.Popen(
-            [sys.executable, "-c", "while True:\n    pass\n"],
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-            start_new_session=True,
-        )
-        for _ in range(os.cpu_count() or 1)
-    ]
-    try:
+    with cpu_hog_per_core() as hogs:
         yield hogs
-    finally:
-        for h in hogs:
-            if h.poll() is None:
-                os.kill(h.pid, signal.SIGKILL)
-            h.wait(timeout=10)
 
 
 @pytest.fixture(name="procs")
