@@ -15,6 +15,7 @@ from __future__ import annotations
 import atexit
 import contextlib
 import itertools
+import json
 import math
 import os
 import re
@@ -94,11 +95,41 @@ def node_argv(name: str, params_file: Path) -> list[str]:
 
 
 def recorder_argv(out: Path, ready: Path) -> list[str]:
-    """The project's recorder, log time = receive time (a restarted clock keeps the arrival order)."""
+    """The project's recorder, log time = receive time (a restarted clock keeps the arrival order).
+
+    Its status file (``<ready>.status``, see ``wait_matched``) says which writers it matched.
+    """
     return [
         sys.executable, "-m", "flexarm_tools.recorder", "--out", str(out), "--namespace", NS,
-        "--log-time", "receive", "--ready-file", str(ready),
+        "--log-time", "receive", "--ready-file", str(ready), "--status-file", str(_status_of(ready)),
     ]  # fmt: skip
+
+
+def _status_of(ready: Path) -> Path:
+    return ready.with_name(ready.name + ".status")
+
+
+def wait_matched(ready: Path, topics: list[str], children: list[Any], timeout: float = 30.0) -> None:
+    """Until the recorder of ``recorder_argv(_, ready)`` has matched a writer on each of ``topics``.
+
+    A writer that the recorder matches only after it published gets its transient-local
+    history delivered after its newer samples (Fast DDS): an arrival-ordered bag (log time
+    = receive time) then starts in the middle. Tests that read the arrival order wait here
+    before the data flows.
+    """
+    status, end = _status_of(ready), time.monotonic() + timeout
+    want = [f"{NS}/{t}" for t in topics]
+    while True:
+        for c in children:
+            assert c.proc.poll() is None, f"{c.argv[0]} exited {c.proc.poll()}:\n{c.output()}"
+        try:
+            matched = json.loads(status.read_text(encoding="utf-8")).get("matched", {})
+        except (OSError, ValueError):
+            matched = {}
+        if all(int(matched.get(t, 0)) > 0 for t in want):
+            return
+        assert time.monotonic() < end, f"recorder matched {matched} within {timeout} s, wanted {want}"
+        time.sleep(0.05)
 
 
 def replay_argv(bag: Path, *extra: Any) -> list[str]:

@@ -27,6 +27,7 @@ from faultlib import (
     replay_argv,
     wait_file,
     wait_log,
+    wait_matched,
     write_params,
 )
 
@@ -70,6 +71,7 @@ def test_nan_storm_publishes_no_nan_and_the_estimator_resumes(spawn, work, refer
     smc_p = spawn(node_argv("smc", pfile))
     wait_log(ukf, "detector=", 60)
     wait_log(smc_p, "smc ready", 60)
+    wait_matched(ready, ["state_estimate", "torque_command", "controller_status"], [rec, ukf, smc_p])
     rp = spawn(replay_argv(nan_bag, "--rate", 0.5, "--wait-for-subscribers", 2))
     assert rp.wait(120) == 0, rp.output()
     finish_recorder(rec)

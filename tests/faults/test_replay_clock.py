@@ -28,6 +28,7 @@ from faultlib import (
     stamp_ns,
     wait_file,
     wait_log,
+    wait_matched,
     write_params,
 )
 
@@ -36,6 +37,7 @@ ros_domain_id, reference_run, work = faultlib.ros_domain_id, faultlib.reference_
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 OFFSET_NS = 1_000_000 * 1_000_000_000  # 10^6 s
+OUTPUTS = ["state_estimate", "collision", "torque_command", "controller_status"]  # of ukf and smc
 
 
 def _graph(spawn, work: Path, params: dict) -> tuple:
@@ -48,6 +50,7 @@ def _graph(spawn, work: Path, params: dict) -> tuple:
     smc = spawn(node_argv("smc", pfile))
     wait_log(ukf, "detector=", 60)
     wait_log(smc, "smc ready", 60)
+    wait_matched(ready, OUTPUTS, [rec, ukf, smc])  # the bag keeps the arrival order from k = 0
     return rec, ukf, smc, out
 
 
@@ -79,7 +82,7 @@ def test_time_offset_replay_detects_at_the_same_sample_without_saturation(spawn,
     assert t0 == OFFSET_NS  # the replay shifted the driver's clock
     cols = msgs[f"{NS}/collision"]
     assert [k_of(m, t0) for m in cols] == orig["col"], [stamp_ns(m) for m in cols]
-    cmds = msgs[f"{NS}/torque_command"]
+    cmds = [m for m in msgs[f"{NS}/torque_command"] if not m.safe_stop]  # real ones (see below)
     ks = [k_of(m, t0) for m in cmds]
     assert ks == sorted(ks) and ks[0] == 0
     limit = float(np.max(reference_run["params"]["smc"].get("torque_limit", [20.0, 20.0])))
@@ -104,8 +107,16 @@ def test_driver_restart_resumes_at_once_and_is_counted(spawn, work, reference_ru
     assert ukf.proc.poll() is None and smc.proc.poll() is None  # no crash
     msgs = read_bag(out)
     est_runs = split_runs(msgs[f"{NS}/state_estimate"])
-    cmd_runs = split_runs(msgs[f"{NS}/torque_command"])
-    assert len(est_runs) == 2 and len(cmd_runs) == 2
+    # the smc's watchdog commands zero torque (safe_stop, stamped t_last + k dt) while the
+    # driver is away between the two runs, and again whenever a loaded machine stalls the
+    # estimates for 20 ms: they are not the controller's commands of those samples (no plant
+    # takes them as such) and they interleave with the restarted stream, so the runs are
+    # split on the real commands; the safe ones must be zero torque
+    cmds = msgs[f"{NS}/torque_command"]
+    safe = [m for m in cmds if m.safe_stop]
+    assert all(np.all(np.asarray(m.torque) == 0.0) for m in safe)
+    cmd_runs = split_runs([m for m in cmds if not m.safe_stop])
+    assert len(est_runs) == 2 and len(cmd_runs) == 2, [len(r) for r in cmd_runs]
     n = len(orig["est"])
     for run in est_runs:
         assert [k_of(m) for m in run] == list(range(n))  # never jammed: every sample estimated
