@@ -9,9 +9,9 @@
   1e-9; only the wall-clock timing fields of ``state_estimate`` differ), for a hit no shipped
   scenario has (link 2, another time and duration, another seed), so the same detection sample;
 * ``loop_status`` carries the loop's counters and timing, and the launcher prints its ``loop:`` line;
-* SIGINT / SIGTERM to the launcher stop the container and the recorder cleanly (130 / 143, every
-  child gone, the bag complete); SIGTERM to the container itself ends the run early
-  and the bag is still closed.
+* SIGINT / SIGTERM to the launcher stop the container and its telemetry process (which records)
+  cleanly (130 / 143, every descendant gone, the bag complete); SIGTERM to the container itself
+  ends the run early and the bag is still closed.
 
 Own ROS domains 111-114; every process is stopped by pid (process group) at teardown.
 """
@@ -205,6 +205,16 @@ def _children(pid: int) -> list[int]:
     return out
 
 
+def _descendants(pid: int) -> list[int]:
+    """Children, grandchildren, ... of ``pid`` (the container's telemetry process is a grandchild)."""
+    out, todo = [], [pid]
+    while todo:
+        kids = _children(todo.pop())
+        out += kids
+        todo += kids
+    return out
+
+
 def _alive(pid: int) -> bool:
     try:
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
@@ -237,17 +247,17 @@ def test_container_stops_cleanly_and_the_bag_is_closed(
     )
     kids: list[int] = []
 
-    def running() -> bool:
-        kids[:] = _children(p.pid)
+    def running() -> bool:  # the container and its telemetry process, which writes the bag
+        kids[:] = _descendants(p.pid)
         mcap = bag / "bag_0.mcap"
         return len(kids) >= 2 and mcap.exists() and mcap.stat().st_size > 200_000
 
     _wait(running, 90, "the container recording", p)
     container = next(k for k in kids if "flexarm_launch.container" in Path(f"/proc/{k}/cmdline").read_text())
     os.kill(p.pid if target == "launcher" else container, sig)
-    # (the launcher's own 5 s bound is tests/faults/test_launcher_signals.py's; here the recorder
-    # also takes the container's backlog to the end before it closes the bag: a loaded machine
-    # needs longer)
+    # (the launcher's own 5 s bound is tests/faults/test_launcher_signals.py's; here the telemetry
+    # process also publishes and records the container's backlog to the end before it closes the
+    # bag: a loaded machine needs longer)
     end = time.monotonic() + 20.0
     while any(_alive(k) for k in kids) and time.monotonic() < end:
         time.sleep(0.05)

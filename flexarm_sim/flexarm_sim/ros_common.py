@@ -130,6 +130,7 @@ class DataPublisher(Publisher):
 
     def publish(self, msg: Any) -> None:
         """Publish ``msg``; a keep-all writer held back by a reader waits (see the class)."""
+        self._flexarm_published = True
         try:
             super().publish(msg)
             return
@@ -169,7 +170,8 @@ class DataPublisher(Publisher):
 
     def destroy(self) -> None:
         """Wait (bounded) until every sample is acknowledged, then destroy the publisher."""
-        if self.qos_profile.reliability == ReliabilityPolicy.RELIABLE and _context_ok(self):
+        published = getattr(self, "_flexarm_published", True)  # False: never published (nothing to wait for)
+        if published and self.qos_profile.reliability == ReliabilityPolicy.RELIABLE and _context_ok(self):
             from rclpy.duration import Duration
 
             # short waits with the GIL released in between (see publish), ACK_WAIT_S in all
@@ -190,10 +192,19 @@ def _context_ok(pub: Publisher) -> bool:
     return bool(ctx is None or ctx.ok())
 
 
-def data_publisher(node: Node, msg_type: Any, topic: str, mode: str | None = None) -> DataPublisher:
-    """Create the :class:`DataPublisher` of a data topic with the QoS of :func:`data_qos` ``(mode)``."""
-    pub = node.create_publisher(msg_type, topic, data_qos(mode), publisher_class=DataPublisher)
+def data_publisher(
+    node: Node, msg_type: Any, topic: str, mode: str | None = None, qos: QoSProfile | None = None
+) -> DataPublisher:
+    """Create the :class:`DataPublisher` of a data topic with the QoS of :func:`data_qos` ``(mode)``.
+
+    ``qos``: that profile instead (the loop container's telemetry process gives its writers the
+    QoS of the node publishers they stand in for).
+    """
+    pub = node.create_publisher(
+        msg_type, topic, data_qos(mode) if qos is None else qos, publisher_class=DataPublisher
+    )
     pub._flexarm_context = node.context  # noqa: SLF001 (read by _context_ok)
+    pub._flexarm_published = False  # noqa: SLF001 (read by destroy: no acknowledgement to wait for)
     return pub
 
 

@@ -39,9 +39,11 @@ from __future__ import annotations
 import argparse
 import gc
 import importlib
+import os
 import signal
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -80,6 +82,8 @@ class LoopContainer:
         is the hardware, it publishes the sensor topics and holds the start and range logic.
     ukf, smc : the estimator and controller nodes (subscriptions removed by :meth:`detach`).
     status_pub : publisher of ``loop_status``; status_period : samples per ``loop_status``.
+    link : the telemetry link (``telemetry.py``) the nodes' publishers hand their messages to;
+        flushed after every cycle (None: the publishers publish themselves).
     """
 
     def __init__(
@@ -91,6 +95,7 @@ class LoopContainer:
         hardware: str,
         status_period: int = 100,
         spin_ns: int = 0,
+        link: Any = None,
     ):
         from flexarm_msgs.msg import LoopStatus
 
@@ -110,6 +115,7 @@ class LoopContainer:
         self._status.period = self.dt_ns * 1e-9
         self._out: list[tuple[Any, Any]] = []
         self._sim = hasattr(self.driver, "snapshot")
+        self.link = link  # telemetry.TelemetryLink / InlineLink: what the publishers queued goes out
         self._zero = np.zeros(2)
         self.wall_s = 0.0
 
@@ -161,6 +167,8 @@ class LoopContainer:
         try:
             for pub, msg in out:  # off the critical path
                 pub.publish(msg)
+            if self.link is not None:
+                self.link.flush()
         except Exception:  # rclpy: InvalidHandle / RCLError once SIGINT/SIGTERM shut the context down
             if self.plant.context.ok():
                 raise
@@ -272,7 +280,42 @@ def main(argv: list[str] | None = None) -> int:
         default=0,
         help="realtime: wait the last N us before a deadline busily (0: sleep)",
     )
+    p.add_argument(
+        "--telemetry",
+        choices=("process", "inline"),
+        default="process",
+        help="who publishes (and records) the topics: a telemetry process (default) or the loop's thread",
+    )
+    p.add_argument(
+        "--record",
+        metavar="DIR",
+        type=Path,
+        default=None,
+        help="record every contract topic where it is published (flexarm_tools.inprocess_recorder) to DIR",
+    )
+    p.add_argument(
+        "--record-log-time", choices=("stamp", "receive"), default="stamp", help="--record: log_time"
+    )
+    p.add_argument("--record-chunk-size", type=int, default=32 * 1024, help="--record: bytes per chunk")
+    p.add_argument(
+        "--record-flush-interval", type=float, default=0.01, help="--record: s to a partial chunk's flush"
+    )
+    p.add_argument("--record-status-file", type=Path, default=None, help="--record: final counts (JSON)")
     a = p.parse_args(argv[:cut])
+    if a.record is not None and a.record.exists() and (not a.record.is_dir() or any(a.record.iterdir())):
+        print(f"flexarm container: --record {a.record} exists and is not empty", file=sys.stderr)
+        return exit_codes.BAD_PARAMETER
+    record = (
+        None
+        if a.record is None
+        else {
+            "out": str(a.record),
+            "log_time": a.record_log_time,
+            "chunk_size": a.record_chunk_size,
+            "flush_interval": a.record_flush_interval,
+            "status_file": None if a.record_status_file is None else str(a.record_status_file),
+        }
+    )
     sim = HARDWARE.get(a.hardware, a.hardware) == HARDWARE["sim"]
     driver = None
     if not sim:  # the simulator is configured by the plant node from its ROS parameters
@@ -297,6 +340,7 @@ def main(argv: list[str] | None = None) -> int:
     nodes: list[Any] = []
     ex = None
     loop = None
+    link = None
     try:
         try:
             if sim:
@@ -319,8 +363,9 @@ def main(argv: list[str] | None = None) -> int:
         for n in (ukf, smc):
             LoopContainer.detach(n)
         status_pub = data_publisher(plant, LoopStatus, TOPICS["loop_status"], plant.cfg.mode)
+        link, status_pub = start_telemetry(a.telemetry, nodes, plant, status_pub, argv[cut:], record)
         loop = LoopContainer(
-            plant, ukf, smc, status_pub, a.hardware, a.status_period, spin_ns=a.spin_us * 1000
+            plant, ukf, smc, status_pub, a.hardware, a.status_period, spin_ns=a.spin_us * 1000, link=link
         )
         ex = make_executor("events")
         for n in nodes:
@@ -329,6 +374,7 @@ def main(argv: list[str] | None = None) -> int:
         log.info(f"loop container: hardware {a.hardware}, {plant.cfg.mode}; waiting for the start")
         while rclpy.ok() and not plant.started and not plant.done:
             ex.spin_once(timeout_sec=0.05)
+            link.flush()
         if not rclpy.ok() or plant.done:
             return plant.exit_code
         if plant.cfg.mode == "realtime":
@@ -338,17 +384,57 @@ def main(argv: list[str] | None = None) -> int:
         loop.run(ex, rclpy.ok)
         if loop.stats.pending and rclpy.ok():  # the last, partial window
             loop.publish_status(loop.driver.last_sample.stamp_ns)
+        link.flush()
         log.info(loop.summary())
         if not plant.done and not plant.halted and rclpy.ok():
             plant._on_finished(f"container finished: {loop.stats.samples} samples")  # noqa: SLF001
         while rclpy.ok() and not plant.done:  # a range stop ends 0.3 s later (exit 4)
             ex.spin_once(timeout_sec=0.05)
+            link.flush()
         return max(int(getattr(n, "exit_code", 0) or 0) for n in nodes)
     except (KeyboardInterrupt, ExternalShutdownException):  # SIGINT/SIGTERM while waiting: a clean stop
         return exit_codes.OK
     finally:
+        if link is not None:  # every exit path: what the loop made is published and the bag finished
+            done = link.close()
+            if done.get("exit_code"):
+                print(f"flexarm container: telemetry process exit {done['exit_code']}", file=sys.stderr)
         close_nodes(nodes, ex)
 
 
+def start_telemetry(
+    kind: str, nodes: list[Any], plant: Any, status_pub: Any, ros_args: list[str], record: dict | None
+) -> tuple[Any, Any]:
+    """The telemetry link (``telemetry.py``) with every node publisher adopted; (link, loop_status's)."""
+    from flexarm_launch.telemetry import InlineLink, TelemetryLink
+
+    if kind == "inline":
+        recorder = None
+        if record is not None:
+            from flexarm_tools.inprocess_recorder import InProcessRecorder
+
+            recorder = InProcessRecorder(**record, namespace=plant.get_namespace())
+        link: Any = InlineLink(recorder)
+    else:
+        link = TelemetryLink(realtime=plant.cfg.mode == "realtime", ros_args=ros_args, record=record)
+    adopted = link.adopt(nodes, extra=[(plant, status_pub)])
+    link.start(graph_node=plant)
+    if kind == "process":  # the telemetry process's writers stand in for them
+        for node in nodes:
+            for pub in list(node.publishers):
+                if pub in adopted:
+                    node.destroy_publisher(pub)
+    where = "a telemetry process" if kind == "process" else "the loop's thread"
+    what = f", recorded to {record['out']}" if record else ""
+    plant.get_logger().info(f"{len(adopted)} topics published by {where}{what}")
+    return link, adopted[status_pub]
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    # Everything is finished when main returns (the bag closed by the telemetry process, the nodes
+    # destroyed, rclpy shut down); the interpreter's own teardown (numba, llvmlite, the DDS
+    # libraries) then takes 0.7 s more here, which every launch waited for: skip it.
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)

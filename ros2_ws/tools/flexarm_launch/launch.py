@@ -161,6 +161,17 @@ def node_parameters(sc: Scenario, *, autostart: bool, min_subscribers: int) -> d
     return out
 
 
+def container_record_options(recorder_options: list[str]) -> list[str]:
+    """The container's ``--record-*`` options from the recorder's (``parameters.recorder``).
+
+    ``chunk_size``, ``flush_interval`` and ``log_time`` mean the same in-process; ``poll_interval``
+    and ``depth`` are about DDS subscriptions, which the in-process recorder has none of.
+    """
+    keep = {"--chunk-size", "--flush-interval", "--log-time"}
+    pairs = zip(recorder_options[::2], recorder_options[1::2], strict=True)
+    return [x for k, v in pairs if k in keep for x in ("--record-" + k[2:], v)]
+
+
 def write_params_file(params: dict[str, dict[str, Any]], path: Path) -> Path:
     """Write a ROS 2 parameter file (``/**/<node>: ros__parameters: ...``)."""
     doc = {f"/**/{node}": {"ros__parameters": p} for node, p in params.items()}
@@ -295,9 +306,12 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
         file=sys.stderr,
     )
     stop_order = ["container", "composed", "plant", "smc", "ukf", "recorder"]
+    # the loop container records in its own process (flexarm_tools.inprocess_recorder): a separate
+    # recorder takes 4-12 kmsg/s here, the recorded lockstep loop makes 16 kmsg/s and more
+    in_process = args.container and record_dir is not None
     try:
         try:
-            if record_dir is not None:
+            if record_dir is not None and not in_process:
                 group.start(
                     "recorder",
                     [
@@ -314,7 +328,13 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
                     ],
                 )
             if args.container:
-                group.start("container", [sys.executable, "-m", "flexarm_launch.container", *ros_args])
+                rec = (
+                    ["--record", str(record_dir), "--record-status-file", str(status_file)]
+                    + container_record_options(recorder_options)
+                    if in_process
+                    else []
+                )
+                group.start("container", [sys.executable, "-m", "flexarm_launch.container", *rec, *ros_args])
             elif args.compose:
                 nodes = ["plant", "ukf", "smc"] if sim else ["ukf", "smc"]
                 group.start(
@@ -328,12 +348,12 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
             return exit_codes.BAD_PARAMETER
         mon = GraphMonitor(ns, "loop_status" if args.container else "/clock" if sim else "strain")
         # 1. wait until all pairs are matched (and the recorder has matched every publisher)
-        needs = graph_needs(record_dir is not None, sim, container=args.container)
+        needs = graph_needs(record_dir is not None and not in_process, sim, container=args.container)
         rec_topics = [mon.topic(t) for t, (npub, _) in needs.items() if npub >= 1]
 
         def missing_now() -> list[str]:
             out = mon.unmatched(needs)
-            if record_dir is not None:
+            if record_dir is not None and not in_process:
                 out += [
                     f"{t} (not yet matched by the recorder)"
                     for t in recorder_unmatched(recorder_status(status_file), rec_topics)
@@ -401,7 +421,8 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
                     )
                     break
         wall = time.monotonic() - t_wall0
-        settle_recording(status_file if record_dir else None, mon.spin)  # the recorder took everything
+        # the recorder took everything (the container's own finishes its bag when it exits)
+        settle_recording(status_file if record_dir and not in_process else None, mon.spin)
         progress.update(mon.sim_time, final=True)
         sig.stopping = True  # from here a signal no longer aborts: the stop below is the clean one
         codes = group.stop_all(order=["container", "composed", "smc", "ukf", "plant", "recorder"])
