@@ -5,8 +5,9 @@
 Runs ``flexarm launch paper_collision --container --record`` in lockstep and in realtime mode and
 prints, from the launcher's summary (its ``loop:`` line is the container's own figures):
 
-- lockstep: the launcher's real-time factor (plant start to the container's exit, the recorder's
-  catching up included) and the loop's own (cycles back to back while the recorder runs beside);
+- lockstep: the launcher's real-time factor (plant start to the container's exit, the telemetry
+  process's publishing and recording to the end included) and the loop's own (cycles back to back
+  while the telemetry process records beside);
 - realtime: the share of periods whose torque was written within the period, the read -> write
   latency p99, the wake-up lateness p99;
 - the floor, in the same run, right after the realtime run: a bare thread on the container's
@@ -61,7 +62,7 @@ def main() -> int:
         lock = launch([], Path(tmp) / "lockstep")
         print(
             f"{'lockstep, container, recorded':34s} real-time factor {lock['launcher_rtf']:.2f} "
-            f"(launcher: start to exit, recorder included), loop alone {lock['loop_rtf']:.2f}  (target >= 2)"
+            f"(launcher: start to exit, telemetry included), loop alone {lock['loop_rtf']:.2f}  (target >= 2)"
         )
         print(f"{'':34s} {lock['line']}")
         emit(lockstep_container_rtf=lock["launcher_rtf"], lockstep_container_loop_rtf=lock["loop_rtf"])

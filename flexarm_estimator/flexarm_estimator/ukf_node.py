@@ -56,6 +56,13 @@ from .core.config import TABLE, ParameterError, build_estimator, parse_settings
 from .core.estimator import Estimate
 
 
+def _doubles(a: np.ndarray) -> array.array:
+    """A float64[] message field from a numpy vector (its bytes: ~7x cheaper than element-wise)."""
+    out = array.array("d")
+    out.frombytes(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+    return out
+
+
 class UkfNode(FlexarmNode):
     """The ``ukf`` node of the topic contract (docs/design.md)."""
 
@@ -217,8 +224,8 @@ class UkfNode(FlexarmNode):
         stamp = ns_to_stamp(est.t_ns)
         msg = self._est_msg
         msg.header.stamp = stamp
-        msg.state = array.array("d", r.x)
-        msg.covariance_diagonal = array.array("d", np.diagonal(r.P))
+        msg.state = _doubles(r.x)
+        msg.covariance_diagonal = _doubles(np.diagonal(r.P))
         msg.tip.x = float(est.tip[0])
         msg.tip.y = float(est.tip[1])
         msg.residual_r = r.r

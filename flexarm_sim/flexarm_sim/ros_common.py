@@ -9,6 +9,7 @@ packages. Every node of the graph uses these helpers so the topic contract of
 
 from __future__ import annotations
 
+import array
 import math
 import os
 import signal
@@ -263,6 +264,11 @@ def dt_to_ns(dt_s: float) -> int:
 
 def finite_vector(values: Any, size: int) -> np.ndarray | None:
     """Return ``values`` as a float array of length ``size`` if all entries are finite, else None."""
+    if type(values) is array.array and values.typecode == "d" and len(values) == size:
+        # the messages' float64[] fields (per sample, several times): no numpy temporaries
+        if all(map(math.isfinite, values)):
+            return np.array(values, dtype=np.float64)  # (a copy, through the buffer protocol)
+        return None
     try:
         arr = np.asarray(values, dtype=float).reshape(-1)
     except (TypeError, ValueError):

@@ -156,6 +156,8 @@ class CollisionEstimator:
         if restarted:
             ukf.reset()
             return ukf.update(sample.y), True
+        if len(sample.torques) == 1:  # eqs. (18)-(36): predict and update in one call (compiled)
+            return ukf.step(sample.y, sample.torques[0]), False
         for f in sample.torques:  # eq. (24) with the torque applied in each interval
             ukf.predict(f)
         return ukf.update(sample.y), False

@@ -46,6 +46,7 @@ safe (zero torque) and is idempotent.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -84,7 +85,14 @@ class OutOfRange(DriverError):
 
 
 def _pair(name: str, values: ArrayLike) -> NDArray[np.float64]:
-    """Two finite floats as a read-only array; ValueError names ``name``."""
+    """Two finite floats as a read-only array (a copy); ValueError names ``name``."""
+    if type(values) is np.ndarray and values.dtype == np.float64 and values.shape == (2,):
+        # what drivers pass every sample: no reshape, no temporaries
+        if math.isfinite(values.item(0)) and math.isfinite(values.item(1)):
+            a = values.copy()
+            a.setflags(write=False)
+            return a
+        raise ValueError(f"{name}: expected 2 finite numbers, got {values!r}")
     try:
         a = np.array(values, dtype=float).reshape(-1)
     except (TypeError, ValueError):

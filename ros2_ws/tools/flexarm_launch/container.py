@@ -16,7 +16,11 @@ received (``_on_strain``, ``_on_potentiometer``, ``_on_collision``, ``_on_estima
 ``_on_torque``), in the order a lockstep graph delivers them, so the container and the separate
 graph compute the same thing. Each node queues what it publishes (``FlexarmNode.outbox``); the
 loop publishes all of it after ``write``: every contract topic is still there for the recorder
-and for telemetry, off the critical path. The simulator (``--hardware sim``, the default) is the
+and for telemetry, off the critical path. Its publishers are the telemetry link's proxies
+(``telemetry.py``, ``--telemetry process``, the default): a publish serializes the message and
+queues the bytes, written to the telemetry process once per cycle, which publishes them on DDS and,
+with ``--record DIR``, records them (``flexarm launch --container --record`` passes that instead of
+starting a recorder process). The simulator (``--hardware sim``, the default) is the
 plant node's own ``SimDriver``, with the plant node publishing ``strain``, ``potentiometer``,
 ``ground_truth`` and ``/clock`` and serving ``inject_collision`` and ``plant/start``.
 

@@ -55,6 +55,10 @@ def die_with_parent(parent_pid: int, sig: int = PARENT_DEATH_SIGNAL) -> Callable
     prctl = _PRCTL
 
     def _preexec() -> None:
+        # An ignored signal stays ignored across exec: a launcher started in the background of
+        # a non-interactive shell (``cmd &``, SIGINT ignored there) would give children that never
+        # die with it, nor stop on the launcher's SIGINT. The child starts with the default.
+        signal.signal(int(sig), signal.SIG_DFL)
         if prctl is not None:
             prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0)
         # the parent may have died between fork and prctl: then nobody would ever signal us
