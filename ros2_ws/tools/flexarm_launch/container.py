@@ -55,9 +55,10 @@ import numpy as np
 from flexarm_launch.loop_timing import LoopStats, Schedule, realtime_scheduling
 from flexarm_sim import exit_codes
 
-#: Cycles between two runs of the executor (services, timers): one costs ~150 µs here, as much
-#: as the whole control chain, so not every cycle; a service waits at most this many periods.
-SPIN_EVERY = 10
+#: Cycles between two runs of the executor (services, timers): one costs ~150-250 µs here, as much
+#: as the whole control chain, so not every cycle; a service waits at most this many periods
+#: (50 ms in realtime), a timer as long past its period.
+SPIN_EVERY = 50
 
 #: ``--hardware`` short names.
 HARDWARE = {"sim": "flexarm_sim.hardware.sim_driver:SimDriver"}
@@ -388,7 +389,7 @@ def main(argv: list[str] | None = None) -> int:
         loop.run(ex, rclpy.ok)
         if loop.stats.pending and rclpy.ok():  # the last, partial window
             loop.publish_status(loop.driver.last_sample.stamp_ns)
-        link.flush()
+        link.flush(force=True)
         log.info(loop.summary())
         if not plant.done and not plant.halted and rclpy.ok():
             plant._on_finished(f"container finished: {loop.stats.samples} samples")  # noqa: SLF001

@@ -63,6 +63,10 @@ F_SETPIPE_SZ = 1031
 #: How long the container waits for the telemetry process to be ready, and then to finish.
 READY_TIMEOUT_S = 60.0
 FINISH_TIMEOUT_S = 120.0
+#: The loop writes its queued messages to the pipe once they are this many bytes, or this old (ns):
+#: about 16 cycles of a lockstep run, a few milliseconds of telemetry delay in realtime.
+BATCH_BYTES = 16 * 1024
+BATCH_NS = 5_000_000
 #: How often the telemetry process reports its writers' subscription counts (s).
 SUBS_PERIOD_S = 0.1
 
@@ -180,8 +184,8 @@ class InlineLink(_Link):
         self._pending.append((index, data))
         self.sent[index] += 1
 
-    def flush(self) -> None:
-        """Record and publish the queued messages, in order."""
+    def flush(self, force: bool = False) -> None:
+        """Record and publish the queued messages, in order (always all: ``force`` is implied)."""
         pending, self._pending = self._pending, []
         for index, data in pending:
             if self.recorder is not None:
@@ -219,6 +223,7 @@ class TelemetryLink(_Link):
         self.max_backlog_bytes = 0
         self.result: dict[str, Any] = {}
         self._buf = bytearray()
+        self._last_write_ns = 0
         self._w = self._ctl = -1
         self._ctl_buf = b""
         self._subs: dict[str, int] = {}
@@ -284,11 +289,19 @@ class TelemetryLink(_Link):
         self._buf += data
         self.sent[index] += 1
 
-    def flush(self) -> None:
-        """Hand the queued messages to the pipe: all of them (lockstep) or what it takes (realtime)."""
+    def flush(self, force: bool = False) -> None:
+        """Hand the queued messages to the pipe: all of them (lockstep) or what it takes (realtime).
+
+        Called once per cycle, it writes only every :data:`BATCH_BYTES` bytes or :data:`BATCH_NS`
+        (one system call, and one wake-up of the telemetry process, per batch); ``force``: now.
+        """
         buf = self._buf
         if not buf:
             return
+        now = time.perf_counter_ns()
+        if not force and len(buf) < BATCH_BYTES and now - self._last_write_ns < BATCH_NS:
+            return
+        self._last_write_ns = now
         try:
             if self.realtime:
                 try:
@@ -321,7 +334,7 @@ class TelemetryLink(_Link):
                 os.set_blocking(self._w, True)
                 self.realtime = False
                 with contextlib.suppress(TelemetryError):
-                    self.flush()
+                    self.flush(force=True)
                 os.close(self._w)
                 self._w = -1
             try:
