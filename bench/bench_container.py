@@ -16,6 +16,7 @@ prints, from the launcher's summary (its ``loop:`` line is the container's own f
   early enough for the container's median read -> write latency to end inside the period).
 
 This machine's timer is noisy from day to day: compare the container with the floor of the same run.
+Each mode runs ``FLEXARM_BENCH_RUNS`` times (default 3); the figures are the medians, with the range.
 """
 
 from __future__ import annotations
@@ -53,37 +54,62 @@ def launch(extra: list[str], bag: Path) -> dict[str, float]:
     }
 
 
+#: Runs of each mode: this machine's speed changes from minute to minute (a virtual machine on a
+#: shared host: the same run took 1.44 s and 2.44 s ten minutes apart), so one run proves little;
+#: the figures are the median of the runs, printed with their range.
+RUNS = int(os.environ.get("FLEXARM_BENCH_RUNS", "3"))
+
+
+def _median(xs: list[float]) -> float:
+    s = sorted(xs)
+    return s[len(s) // 2] if len(s) % 2 else 0.5 * (s[len(s) // 2 - 1] + s[len(s) // 2])
+
+
+def _spread(runs: list[dict[str, float]], key: str, fmt: str = ".2f") -> str:
+    xs = [r[key] for r in runs]
+    return f"{_median(xs):{fmt}} (runs {min(xs):{fmt}}-{max(xs):{fmt}})"
+
+
 def main() -> int:
-    """Print the figures."""
+    """Print the figures (median of RUNS runs per mode, with the range)."""
     from flexarm_launch.loop_timing import bare_thread_floor
 
-    print(f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}")
+    print(f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}, {RUNS} runs per mode")
     with tempfile.TemporaryDirectory() as tmp:
-        lock = launch([], Path(tmp) / "lockstep")
+        locks = [launch([], Path(tmp) / f"lockstep{i}") for i in range(RUNS)]
         print(
-            f"{'lockstep, container, recorded':34s} real-time factor {lock['launcher_rtf']:.2f} "
-            f"(launcher: start to exit, telemetry included), loop alone {lock['loop_rtf']:.2f}  (target >= 2)"
+            f"{'lockstep, container, recorded':34s} real-time factor {_spread(locks, 'launcher_rtf')} "
+            f"(launcher: start to exit, telemetry included), loop alone {_spread(locks, 'loop_rtf')}"
+            "  (target >= 2)"
         )
-        print(f"{'':34s} {lock['line']}")
-        emit(lockstep_container_rtf=lock["launcher_rtf"], lockstep_container_loop_rtf=lock["loop_rtf"])
-        rt = launch(["--mode", "realtime"], Path(tmp) / "realtime")
-    floor = bare_thread_floor(1_000_000, 3000, work_ns=int(rt["p50"] * 1e3) if rt["p50"] == rt["p50"] else 0)
+        print(f"{'':34s} {locks[-1]['line']}")
+        emit(
+            lockstep_container_rtf=_median([r["launcher_rtf"] for r in locks]),
+            lockstep_container_loop_rtf=_median([r["loop_rtf"] for r in locks]),
+        )
+        rts, floors = [], []
+        for i in range(RUNS):  # each realtime run with its floor right after it
+            rt = launch(["--mode", "realtime"], Path(tmp) / f"realtime{i}")
+            work = int(rt["p50"] * 1e3) if rt["p50"] == rt["p50"] else 0
+            rts.append(rt)
+            floors.append(bare_thread_floor(1_000_000, 3000, work_ns=work))
     print(
-        f"{'realtime, container, recorded':34s} {rt['on_time']:.2f} % of periods written in time, "
-        f"read->write p99 {rt['p99']:.0f} us, wake-up lateness p99 {rt['wake_p99']:.0f} us  "
+        f"{'realtime, container, recorded':34s} {_spread(rts, 'on_time')} % of periods written in time, "
+        f"read->write p99 {_spread(rts, 'p99', '.0f')} us, wake-up lateness p99 "
+        f"{_spread(rts, 'wake_p99', '.0f')} us  "
         f"(target >= 99 %, p99 <= 500 us; within 1 point of the floor where the floor is < 99 %)"
     )
-    print(f"{'':34s} {rt['line']}")
+    print(f"{'':34s} {rts[-1]['line']}")
     print(
-        f"{'floor: bare thread, same schedule':34s} {floor['late_pct']:.2f} % of wake-ups > 0.5 ms late, "
-        f"{floor['on_time_pct']:.2f} % of periods it would have served in time "
-        f"(with the container's median latency {rt['p50']:.0f} us)"
+        f"{'floor: bare thread, same schedule':34s} {_spread(floors, 'late_pct')} % of wake-ups > 0.5 ms "
+        f"late, {_spread(floors, 'on_time_pct')} % of periods it would have served in time "
+        f"(with each run's median latency, {_spread(rts, 'p50', '.0f')} us)"
     )
     emit(
-        realtime_container_on_time_pct=rt["on_time"],
-        realtime_container_latency_us_p99=rt["p99"],
-        bare_thread_late_pct=floor["late_pct"],
-        bare_thread_on_time_pct=floor["on_time_pct"],
+        realtime_container_on_time_pct=_median([r["on_time"] for r in rts]),
+        realtime_container_latency_us_p99=_median([r["p99"] for r in rts]),
+        bare_thread_late_pct=_median([f["late_pct"] for f in floors]),
+        bare_thread_on_time_pct=_median([f["on_time_pct"] for f in floors]),
     )
     return 0
 
