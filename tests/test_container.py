@@ -182,6 +182,9 @@ def test_loop_status_and_the_summary_line(started: Any, tmp_path: Path) -> None:
     assert (last.header.stamp.sec, last.header.stamp.nanosec) == (0, 800_000_000)
     line = next(ln for ln in out.splitlines() if ln.startswith("loop: "))
     assert "801 cycles" in line and "read->write latency p50" in line and "real-time factor" in line
+    # the launcher follows loop_status: the whole run, from the first sample's stamp (which the
+    # message gives, whichever message its depth-1 reader kept first) to the last one's
+    assert "simulated 0.800 s in" in out, out
 
 
 def _wait(cond: Any, timeout: float, what: str, proc: subprocess.Popen) -> None:

@@ -15,6 +15,11 @@ import time
 from typing import Any
 
 
+def _stamp_s(stamp: Any) -> float:
+    """A ``builtin_interfaces/Time`` in seconds."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
 class Progress:
     """A one-line progress bar on a terminal, a line per 10 % otherwise."""
 
@@ -68,6 +73,7 @@ class GraphMonitor:
         self.last_data_wall = None
         self.collisions: list[Any] = []
         qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self._origin_of: Any = None  # message -> its run's first sample stamp (s), where it says
         # The progress topic comes at 1 kHz: it is not run by the executor (a callback per
         # message cost the launcher about 0.4 ms of CPU per sample, taken from the loop on a
         # 2-core machine); ``spin`` takes the newest message of its depth-1 queue instead.
@@ -83,6 +89,13 @@ class GraphMonitor:
             from flexarm_msgs.msg import LoopStatus, Strain
 
             typ = LoopStatus if progress_topic == "loop_status" else Strain
+            if progress_topic == "loop_status":
+                # reliable: its last message (the run's last sample) is sent as the container ends,
+                # in a burst with the rest of its telemetry; a best-effort reader could miss it
+                qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+                # and its first sample's stamp is known from any message (samples since it): the
+                # first message this depth-1 queue keeps need not be the k = 0 one
+                self._origin_of = lambda m: _stamp_s(m.header.stamp) - (m.samples - 1) * m.period
             self._progress_sub = self.node.create_subscription(
                 typ, progress_topic, _never_called, qos, callback_group=polled
             )
@@ -91,10 +104,12 @@ class GraphMonitor:
 
         self.node.create_subscription(CollisionEvent, "collision", self.collisions.append, DATA_QOS)
 
-    def _time(self, stamp: Any) -> None:
-        t = stamp.sec + stamp.nanosec * 1e-9
+    def _time(self, stamp: Any, origin: float | None = None) -> None:
+        t = _stamp_s(stamp)
         if self.t0 is None:
-            self.t0 = t  # a driver's clock need not start at 0 (docs/design.md, "Driver clock")
+            # a driver's clock need not start at 0 (docs/design.md, "Driver clock"): the first
+            # sample's stamp, from the message (``origin``) or the first message seen
+            self.t0 = t if origin is None else origin
         self.sim_time = t - self.t0
         self.last_data_wall = time.monotonic()
 
@@ -113,7 +128,8 @@ class GraphMonitor:
                 return
             if taken is None:
                 return
-            self._time(self._stamp_of(taken[0]))
+            origin = None if self._origin_of is None else self._origin_of(taken[0])
+            self._time(self._stamp_of(taken[0]), origin)
 
     def spin(self, seconds: float) -> None:
         """Process callbacks for ``seconds`` (and take the progress messages every 50 ms at most)."""
