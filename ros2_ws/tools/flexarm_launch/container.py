@@ -254,6 +254,11 @@ class LoopContainer:
             f"missing commands {self.missing_commands}; driver late {c.late_writes}, "
             f"missed {c.missed_writes}, skipped {c.skipped_samples}; "
             f"SCHED_FIFO {'yes' if self.realtime_scheduling else 'no'}"
+            + (
+                f"; telemetry waiting at most {self.link.max_backlog_bytes / 1024:.0f} KiB"
+                if getattr(self.link, "realtime", False)  # what the pipe could not take at once
+                else ""
+            )
         )
 
 
