@@ -58,6 +58,7 @@ from flexarm_launch.preflight import PreflightError, check_parameters
 from flexarm_launch.processes import ProcessGroup
 from flexarm_launch.recording import (
     check_record_dir,
+    lockstep_expected,
     log_dir_problem,
     recorder_status,
     recorder_unmatched,
@@ -435,7 +436,13 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
         if range_stop is not None:
             print(f"flexarm launch: run stopped by the plant's range check: {range_stop}", file=sys.stderr)
             rc = EXIT_RANGE_STOP
-        recording = recording_report(record_dir, recorder_status(status_file)) if record_dir else None
+        # a lockstep run of the simulator that ended by itself has every sample k = 0..K on each
+        # per-sample topic: what is missing at the end leaves no sequence gap, so count it here
+        complete = sim and sc["mode"] == "lockstep" and range_stop is None and rc == 0
+        expected = lockstep_expected(ns, last_k) if complete else None
+        recording = (
+            recording_report(record_dir, recorder_status(status_file), expected) if record_dir else None
+        )
         loop_line = None
         if args.container:  # the container's closing line: latency, overruns, real-time factor
             lines = [ln for ln in plant.log_tail(60).splitlines() if "loop: " in ln]

@@ -185,20 +185,32 @@ def _alive(pid: int) -> bool:
     return stat.rpartition(")")[2].split()[:1] != ["Z"]
 
 
-def recording_report(record_dir: Path | None, status: dict[str, Any] | None) -> dict[str, Any] | None:
+def recording_report(
+    record_dir: Path | None, status: dict[str, Any] | None, expected: dict[str, int] | None = None
+) -> dict[str, Any] | None:
     """What the recorder received and lost per topic (its final status), with the publishers' counters.
 
     ``lost`` counts, per topic, the messages each publisher sent up to its last received one that
     are not in the bag (publication sequence numbers). The counters the nodes put in their
     messages check the tail: ``StateEstimate.samples_processed`` and
-    ``ControllerStatus.commands_sent`` of the last message recorded.
+    ``ControllerStatus.commands_sent`` of the last message recorded. ``expected``: messages each
+    topic must hold (a lockstep run that ended by itself: K + 1 per sample topic); ``short`` lists
+    the topics with fewer, which sequence numbers cannot show (a tail that never arrived leaves no
+    gap).
     """
     if record_dir is None or not status or not status.get("final"):
         return None
+    received = status.get("received", {})
     rep: dict[str, Any] = {
-        "received": status.get("received", {}),
+        "received": received,
         "lost": {t: n for t, n in (status.get("lost") or {}).items()},
         "total_lost": int(sum((status.get("lost") or {}).values())),
+        "short": {
+            t: int(n) - int(received.get(t, 0))
+            for t, n in (expected or {}).items()
+            if int(received.get(t, 0)) < int(n)
+        },
+        "expected": dict(expected or {}),
     }
     try:
         from flexarm_tools import bag
@@ -225,10 +237,37 @@ def recording_report(record_dir: Path | None, status: dict[str, Any] | None) -> 
 def recording_line(rep: dict[str, Any]) -> str:
     """The launch summary's line on the recording: messages, and what was lost per topic."""
     total = sum(int(n) for n in rep["received"].values())
+    short = rep.get("short") or {}
+    tail = ""
+    if short:
+        n = max(rep["expected"].values())
+        tail = f"; SHORT of the run's {n} samples: " + ", ".join(
+            f"{t} -{k}" for t, k in sorted(short.items())
+        )
     if rep["total_lost"] == 0:
-        return f"recording: {total} messages, none lost (every publisher's sequence complete)"
+        return f"recording: {total} messages, none lost (every publisher's sequence complete){tail}"
     lost = ", ".join(f"{t} {n}" for t, n in sorted(rep["lost"].items()) if n)
-    return f"recording: {total} messages, LOST {rep['total_lost']}: {lost}"
+    return f"recording: {total} messages, LOST {rep['total_lost']}: {lost}{tail}"
+
+
+#: Topics with one message per sample k = 0..K in a lockstep run of the simulator (docs/design.md).
+PER_SAMPLE_TOPICS = (
+    "strain",
+    "potentiometer",
+    "ground_truth",
+    "state_estimate",
+    "torque_command",
+    "reference",
+    "controller_status",
+)
+
+
+def lockstep_expected(namespace: str, last_k: int) -> dict[str, int]:
+    """{topic: K + 1} for the per-sample topics (and ``/clock``) of a lockstep run that ended by itself."""
+    ns = namespace.rstrip("/")
+    out = {f"{ns}/{t}": int(last_k) + 1 for t in PER_SAMPLE_TOPICS}
+    out["/clock"] = int(last_k) + 1
+    return out
 
 
 #: Exit code of the plant node when its range check stopped the run (one definition, in the plant's config).
