@@ -47,4 +47,5 @@
                               # min_subscribers subscribers; false: wait for the plant/start service
     min_subscribers: 1
     substeps: 1               # RK4 sub-steps per sample period
-    realtime_priority: 0      # realtime: SCHED_FIFO priority of the loop thread (1-99; 0 = normal scheduling)
+    realtime_priority: 50     # realtime: SCHED_FIFO priority of the loop thread (1-99; 0 = normal
+                              # scheduling; where the OS refuses it: normal, and the log says so)

@@ -152,9 +152,10 @@ PLANT_PARAMETERS: tuple[Param, ...] = (
     Param(
         "realtime_priority",
         "int",
-        0,
-        "realtime: SCHED_FIFO priority of the loop thread; 0: normal "
-        "scheduling (falls back to it where the OS refuses)",
+        50,
+        "realtime: SCHED_FIFO priority of the loop thread (50: the one ros2_control's controller "
+        "manager uses; the loop sleeps between periods); 0: normal scheduling (falls back to it "
+        "where the OS refuses, and says so in the log)",
         ge=0,
         le=99,
     ),

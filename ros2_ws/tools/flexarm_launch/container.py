@@ -273,7 +273,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--hardware", default="sim", help="sim (default) or module:Class of a HardwareInterface")
     p.add_argument("--status-period", type=int, default=100, help="samples per loop_status (100)")
     p.add_argument(
-        "--priority", type=int, default=None, help="SCHED_FIFO priority (default: realtime_priority)"
+        "--priority",
+        type=int,
+        default=None,
+        help="SCHED_FIFO priority, 0: normal scheduling (default: the plant's realtime_priority, 50)",
     )
     p.add_argument(
         "--hardware-params", metavar="FILE", help="YAML mapping for the driver's configure() (not sim)"
@@ -359,7 +362,9 @@ def main(argv: list[str] | None = None) -> int:
                 from flexarm_launch.driver_telemetry import DriverRun, DriverTelemetry
 
                 last = round(a.duration / (driver.dt_ns * 1e-9)) if a.duration else 2**62
-                plant = DriverTelemetry(driver, DriverRun(a.mode, last, a.priority or 0))
+                plant = DriverTelemetry(
+                    driver, DriverRun(a.mode, last, 50 if a.priority is None else a.priority)
+                )
             nodes.append(plant)
             if plant.done:  # a bad parameter, logged by the node
                 return plant.exit_code
