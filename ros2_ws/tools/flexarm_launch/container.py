@@ -433,12 +433,15 @@ def start_telemetry(
     else:
         link = TelemetryLink(realtime=plant.cfg.mode == "realtime", ros_args=ros_args, record=record)
     adopted = link.adopt(nodes, extra=[(plant, status_pub)])
-    link.start(graph_node=plant)
-    if kind == "process":  # the telemetry process's writers stand in for them
+    if kind == "process":
+        # The telemetry process's writers stand in for them; gone before those appear, so that
+        # whoever waits for the graph (the launcher, before plant/start) matches the new writers
+        # and not these, which would vanish under it.
         for node in nodes:
             for pub in list(node.publishers):
                 if pub in adopted:
                     node.destroy_publisher(pub)
+    link.start(graph_node=plant)
     where = "a telemetry process" if kind == "process" else "the loop's thread"
     what = f", recorded to {record['out']}" if record else ""
     plant.get_logger().info(f"{len(adopted)} topics published by {where}{what}")

@@ -58,7 +58,7 @@ class GraphMonitor:
     def __init__(self, namespace: str, progress_topic: str) -> None:
         import rclpy
         from rclpy.node import Node
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from rclpy.signals import SignalHandlerOptions
 
         from flexarm_msgs.msg import CollisionEvent
@@ -91,8 +91,13 @@ class GraphMonitor:
             typ = LoopStatus if progress_topic == "loop_status" else Strain
             if progress_topic == "loop_status":
                 # reliable: its last message (the run's last sample) is sent as the container ends,
-                # in a burst with the rest of its telemetry; a best-effort reader could miss it
-                qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+                # in a burst with the rest of its telemetry; a best-effort reader could miss it;
+                # transient local: a writer that matches this reader late still hands its newest
+                qos = QoSProfile(
+                    depth=1,
+                    reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                )
                 # and its first sample's stamp is known from any message (samples since it): the
                 # first message this depth-1 queue keeps need not be the k = 0 one
                 self._origin_of = lambda m: _stamp_s(m.header.stamp) - (m.samples - 1) * m.period

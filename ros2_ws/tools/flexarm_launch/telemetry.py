@@ -130,6 +130,7 @@ class _Link:
         self.topics: list[str] = []
         self.sent: list[int] = []
         self._originals: list[Any] = []
+        self._specs: list[dict[str, Any]] = []  # taken at adopt(): the originals may be destroyed then
 
     def adopt(self, nodes: Iterable[Any], extra: Sequence[tuple[Any, Any]] = ()) -> dict[Any, LinkPublisher]:
         """Replace the node publishers by :class:`LinkPublisher` s; returns {original: replacement}.
@@ -154,15 +155,20 @@ class _Link:
                 self.topics.append(pub.topic_name)
                 self.sent.append(0)
                 self._originals.append((node, pub))
+                self._specs.append(
+                    {
+                        "topic": pub.topic_name,
+                        "type": _type_name(pub.msg_type),
+                        "qos": _qos_fields(pub.qos_profile),
+                    }
+                )
             if name is not None:
                 setattr(node, name, out[pub])
         return out
 
     def specs(self) -> list[dict[str, Any]]:
-        return [
-            {"topic": pub.topic_name, "type": _type_name(pub.msg_type), "qos": _qos_fields(pub.qos_profile)}
-            for _node, pub in self._originals
-        ]
+        """Topic, type and QoS of each adopted publisher, in topic-index order."""
+        return list(self._specs)
 
 
 class InlineLink(_Link):
