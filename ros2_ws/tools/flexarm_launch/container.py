@@ -205,12 +205,13 @@ class LoopContainer:
         # A driver with a clock of its own paces the loop itself (its read waits for the next
         # sample; a late write is counted by the driver): no sleeping here.
         realtime = self.mode == "realtime" and self.driver.clock_ns() is None
-        sched = Schedule(self.dt_ns, spin_ns=self.spin_ns)
         t0 = time.monotonic()
         k = 0  # sample
         j = 0  # wall-clock period (realtime): j >= k, the periods lost to stalls in between
         gc.collect()
         gc.freeze()  # what exists now is never scanned again: shorter collections in the loop
+        # T0 after that collection (150 ms here, all the modules' objects): the first period is now
+        sched = Schedule(self.dt_ns, spin_ns=self.spin_ns)
         try:
             while k <= self.last_k and alive() and not self.plant.halted and not self.plant.done:
                 if realtime:
