@@ -36,8 +36,8 @@ def emit(**figures: float) -> None:
     print("BENCH_JSON " + json.dumps(figures), flush=True)
 
 
-def run(extra: list[str], bag: Path) -> tuple[float, str]:
-    """Run one launch; return its real-time factor and output."""
+def run(extra: list[str], bag: Path, ok: tuple[int, ...] = (0,)) -> tuple[float, str]:
+    """Run one launch; return its real-time factor and output (exit codes ``ok`` accepted)."""
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID="45")
     res = subprocess.run(
         [sys.executable, str(FLEXARM), "launch", str(SCEN), "--record", str(bag), *extra],
@@ -46,10 +46,10 @@ def run(extra: list[str], bag: Path) -> tuple[float, str]:
         text=True,
         timeout=600,
     )
-    if res.returncode != 0:
+    if res.returncode not in ok:
         raise SystemExit(f"launch {extra} failed ({res.returncode}):\n{res.stdout}\n{res.stderr}")
     m = re.search(r"real-time factor ([0-9.]+)", res.stdout)
-    return (float(m.group(1)) if m else float("nan")), res.stdout
+    return (float(m.group(1)) if m else float("nan")), res.stdout + "\n" + res.stderr
 
 
 def last_counters(bag: Path) -> tuple[int, int, int]:
@@ -98,7 +98,14 @@ def main() -> int:
                     lockstep_separate_vs_ring_floor=per_sample / floor,
                 )
         bag = tmp / "realtime"
-        rtf, _ = run(["--mode", "realtime"], bag)
+        # the separate graph does not close the loop in real time here: the plant holds stale
+        # torques, the arm is thrown and the range check may stop the run (exit 4); the figure
+        # is the share of the samples up to there
+        from flexarm_sim import exit_codes
+
+        rtf, out = run(["--mode", "realtime"], bag, ok=(0, exit_codes.RANGE_STOP))
+        if "stopped by the plant's range check" in out:
+            print(f"{'':32s} (the range check stopped the run: the arm was thrown)")
         n, late, missing = last_counters(bag)
         # a sample interval whose new command had not arrived at its deadline is "missing" (the plant
         # held the previous torque); "late" counts commands that arrived after their interval began
