@@ -271,6 +271,39 @@ def test_container_stops_cleanly_and_the_bag_is_closed(
     assert counts["/flexarm/torque_command"] >= counts["/flexarm/strain"] - 1
 
 
+def test_a_dead_telemetry_process_stops_the_loop_with_a_clear_error(started: Any, tmp_path: Path) -> None:
+    """SIGKILL of the telemetry process: the container stops (exit 1, no traceback), the bag recovers."""
+    bag = tmp_path / "bag"
+    p = started(
+        [str(SCEN), "--set", "duration=30.0", "--container", "--record", str(bag)], 113, tmp_path / "l.log"
+    )
+    kids: list[int] = []
+
+    def running() -> bool:
+        kids[:] = _descendants(p.pid)
+        mcap = bag / "bag_0.mcap"
+        return len(kids) >= 2 and mcap.exists() and mcap.stat().st_size > 200_000
+
+    _wait(running, 90, "the container recording", p)
+    tel = next(k for k in kids if "flexarm_launch.telemetry" in Path(f"/proc/{k}/cmdline").read_text())
+    os.kill(tel, signal.SIGKILL)
+    assert p.wait(timeout=30) != 0
+    # the launcher's output and the container's log (next to the bag)
+    text = (tmp_path / "l.log").read_text() + "".join(f.read_text() for f in tmp_path.glob("bag.logs/*.log"))
+    assert "the telemetry process went away (exit -9): the loop stops" in text, text[-3000:]
+    assert "Traceback" not in text, text[-3000:]
+    assert not [k for k in kids if _alive(k)]
+    res = subprocess.run(
+        [sys.executable, str(FLEXARM), "info", "--recover", str(bag)],
+        env=_env(113),
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert res.returncode == 0 and "State:             complete" in res.stdout, res.stdout + res.stderr
+    assert _bag_complete(bag)["/flexarm/strain"] > 20
+
+
 def test_a_driver_loaded_by_name_runs_in_the_container(tmp_path: Path) -> None:
     """Any HardwareInterface by ``module:Class``: here the tests' fake driver, clock origin 5000 s."""
     conf = tmp_path / "fake.yaml"

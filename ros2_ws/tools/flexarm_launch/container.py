@@ -397,7 +397,16 @@ def main(argv: list[str] | None = None) -> int:
             prio = plant.cfg.realtime_priority if a.priority is None else a.priority
             loop.realtime_scheduling, note = realtime_scheduling(prio)
             log.info(f"loop thread: {note}")
-        loop.run(ex, rclpy.ok)
+        from flexarm_launch.telemetry import TelemetryError
+
+        try:
+            loop.run(ex, rclpy.ok)
+        except TelemetryError as exc:  # its process died: no topics, no recording; the loop stops
+            where = (
+                f"; {a.record} holds what was flushed (flexarm info --recover {a.record})" if a.record else ""
+            )
+            log.error(f"{exc}: the loop stops{where}")
+            return exit_codes.FAILURE
         if loop.stats.pending and rclpy.ok():  # the last, partial window
             loop.publish_status(loop.driver.last_sample.stamp_ns)
         link.flush(force=True)
