@@ -11,7 +11,9 @@
 * ``loop_status`` carries the loop's counters and timing, and the launcher prints its ``loop:`` line;
 * SIGINT / SIGTERM to the launcher stop the container and its telemetry process (which records)
   cleanly (130 / 143, every descendant gone, the bag complete); SIGTERM to the container itself
-  ends the run early and the bag is still closed.
+  ends the run early and the bag is still closed;
+* a telemetry process killed mid-run stops the loop with one error line (exit 1, no traceback)
+  and the bag it left recovers complete up to there.
 
 Own ROS domains 111-114; every process is stopped by pid (process group) at teardown.
 """
