@@ -14,6 +14,7 @@
   ends the run early and the bag is still closed;
 * a telemetry process killed mid-run stops the loop with one error line (exit 1, no traceback)
   and the bag it left recovers complete up to there.
+* ``--telemetry process`` and ``--telemetry inline`` record the same bag (a driver loaded by name).
 
 Own ROS domains 111-114; every process is stopped by pid (process group) at teardown.
 """
@@ -304,6 +305,51 @@ def test_a_dead_telemetry_process_stops_the_loop_with_a_clear_error(started: Any
     )
     assert res.returncode == 0 and "State:             complete" in res.stdout, res.stdout + res.stderr
     assert _bag_complete(bag)["/flexarm/strain"] > 20
+
+
+def test_both_telemetry_kinds_record_the_same_bag(tmp_path: Path) -> None:
+    """``--telemetry process`` (default) and ``inline`` with ``--record``: the same messages, all of them.
+
+    A driver of its own clock (the fake driver, origin 5000 s, 2 ms samples): what the bags hold
+    is the driver's samples and the chain's answers, sample for sample, whoever published them.
+    """
+    conf = tmp_path / "fake.yaml"
+    conf.write_text("dt_ns: 2000000\nt0_ns: 5000000000000\n")
+    bags = {}
+    for kind in ("process", "inline"):
+        bags[kind] = tmp_path / kind
+        res = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "flexarm_launch.container",
+                "--telemetry",
+                kind,
+                "--record",
+                str(bags[kind]),
+            ]
+            + ["--hardware", "flexarm_sim.hardware.fake:FakeDriver", "--hardware-params", str(conf)]
+            + ["--mode", "lockstep", "--duration", "0.2"]
+            + ["--ros-args", "-r", "__ns:=/fake_rec", "-p", "dt:=0.002"],
+            env=_env(114),
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert res.returncode == 0, res.stdout + res.stderr
+        assert ("published by a telemetry process" if kind == "process" else "by the loop's thread") in (
+            res.stdout + res.stderr
+        )
+    a, b = _read(bags["process"]), _read(bags["inline"])
+    for topic in ("/fake_rec/strain", "/fake_rec/potentiometer", "/fake_rec/torque_command"):
+        assert len(a[topic]) == len(b[topic]) == 101, topic  # k = 0..100
+        for x, y in zip(a[topic], b[topic], strict=True):
+            fx, fy = _fields(x), _fields(y)
+            assert fx.keys() == fy.keys() and all(_equal(fx[k], fy[k]) for k in fx), topic
+    assert a["/fake_rec/strain"][0].header.stamp.sec == 5000
+    assert len(a["/fake_rec/loop_status"]) == len(b["/fake_rec/loop_status"]) >= 2
+    for bag in bags.values():
+        assert _bag_complete(bag)["/fake_rec/state_estimate"] == 101
 
 
 def test_a_driver_loaded_by_name_runs_in_the_container(tmp_path: Path) -> None:
