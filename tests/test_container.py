@@ -228,6 +228,19 @@ def _alive(pid: int) -> bool:
         return False
 
 
+def _recording(p: subprocess.Popen, bag: Path) -> list[int]:
+    """Wait until the launcher's container and its telemetry process (which writes the bag) record."""
+    kids: list[int] = []
+
+    def running() -> bool:
+        kids[:] = _descendants(p.pid)
+        mcap = bag / "bag_0.mcap"
+        return len(kids) >= 2 and mcap.exists() and mcap.stat().st_size > 200_000
+
+    _wait(running, 90, "the container recording", p)
+    return kids
+
+
 def _bag_complete(bag: Path) -> dict[str, int]:
     from flexarm_tools import bag as bagmod
 
@@ -251,14 +264,7 @@ def test_container_stops_cleanly_and_the_bag_is_closed(
     p = started(
         [str(SCEN), "--set", "duration=30.0", "--container", "--record", str(bag)], 114, tmp_path / "l.log"
     )
-    kids: list[int] = []
-
-    def running() -> bool:  # the container and its telemetry process, which writes the bag
-        kids[:] = _descendants(p.pid)
-        mcap = bag / "bag_0.mcap"
-        return len(kids) >= 2 and mcap.exists() and mcap.stat().st_size > 200_000
-
-    _wait(running, 90, "the container recording", p)
+    kids = _recording(p, bag)
     container = next(k for k in kids if "flexarm_launch.container" in Path(f"/proc/{k}/cmdline").read_text())
     os.kill(p.pid if target == "launcher" else container, sig)
     # (the launcher's own 5 s bound is tests/faults/test_launcher_signals.py's; here the telemetry
@@ -280,14 +286,7 @@ def test_a_dead_telemetry_process_stops_the_loop_with_a_clear_error(started: Any
     p = started(
         [str(SCEN), "--set", "duration=30.0", "--container", "--record", str(bag)], 113, tmp_path / "l.log"
     )
-    kids: list[int] = []
-
-    def running() -> bool:
-        kids[:] = _descendants(p.pid)
-        mcap = bag / "bag_0.mcap"
-        return len(kids) >= 2 and mcap.exists() and mcap.stat().st_size > 200_000
-
-    _wait(running, 90, "the container recording", p)
+    kids = _recording(p, bag)
     tel = next(k for k in kids if "flexarm_launch.telemetry" in Path(f"/proc/{k}/cmdline").read_text())
     os.kill(tel, signal.SIGKILL)
     assert p.wait(timeout=30) != 0
