@@ -19,22 +19,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from flexarm_launch.recording import per_sample_topics
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 ROOT = Path(__file__).resolve().parents[1]
 FLEXARM = ROOT / "ros2_ws" / "bin" / "flexarm"
 SCEN = ROOT / "ros2_ws" / "config" / "scenarios"
-CONTRACT_PER_SAMPLE = [
-    "/flexarm/strain",
-    "/flexarm/potentiometer",
-    "/flexarm/ground_truth",
-    "/flexarm/state_estimate",
-    "/flexarm/torque_command",
-    "/flexarm/reference",
-    "/flexarm/controller_status",
-    "/clock",
-]
+CONTRACT_PER_SAMPLE = per_sample_topics()  # one message per sample k (flexarm_launch.recording)
 _domain = iter(range(20, 40))
 
 

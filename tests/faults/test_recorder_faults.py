@@ -24,6 +24,7 @@ from pathlib import Path
 import pytest
 import yaml
 from faultlib import cpu_hog_per_core
+from flexarm_launch.recording import per_sample_topics
 from test_launcher_signals import (
     SCEN,
     TOOLS_TEST,
@@ -48,16 +49,7 @@ def _procs(tmp_path: Path) -> Iterator[Procs]:
         p.stop_all()
 
 
-PER_SAMPLE = [
-    "/flexarm/strain",
-    "/flexarm/potentiometer",
-    "/flexarm/ground_truth",
-    "/flexarm/state_estimate",
-    "/flexarm/torque_command",
-    "/flexarm/reference",
-    "/flexarm/controller_status",
-    "/clock",
-]
+PER_SAMPLE = per_sample_topics()  # one message per sample k (flexarm_launch.recording)
 
 
 def test_sigkill_of_the_recorder_loses_at_most_1_percent(procs: Procs, tmp_path: Path) -> None:

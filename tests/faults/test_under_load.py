@@ -40,6 +40,7 @@ from typing import Any
 import pytest
 import yaml
 from faultlib import cpu_hog_per_core
+from flexarm_launch.recording import per_sample_topics
 from test_launcher_signals import (
     SCEN,
     TOOLS_TEST,
@@ -55,16 +56,7 @@ pytestmark = [pytest.mark.ros]
 SCENARIO = SCEN / "paper_collision.yaml"
 DT_NS = 1_000_000
 #: Topics with one message per sample k in the paper_collision graph.
-PER_SAMPLE = [
-    "/flexarm/strain",
-    "/flexarm/potentiometer",
-    "/flexarm/ground_truth",
-    "/flexarm/state_estimate",
-    "/flexarm/torque_command",
-    "/flexarm/reference",
-    "/flexarm/controller_status",
-    "/clock",
-]
+PER_SAMPLE = per_sample_topics()  # one message per sample k (flexarm_launch.recording)
 #: Topics the plant publishes once per sample k = 0..K (its sample count is known).
 PLANT_TOPICS = ["/flexarm/strain", "/flexarm/potentiometer", "/flexarm/ground_truth", "/clock"]
 #: The sample paper_collision's detector fires at (impact at t = 1.000 s; the scenario file).

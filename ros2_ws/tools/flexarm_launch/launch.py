@@ -58,6 +58,7 @@ from flexarm_launch.preflight import PreflightError, check_parameters
 from flexarm_launch.processes import ProcessGroup
 from flexarm_launch.recording import (
     check_record_dir,
+    container_record_options,
     lockstep_expected,
     log_dir_problem,
     recorder_status,
@@ -160,17 +161,6 @@ def node_parameters(sc: Scenario, *, autostart: bool, min_subscribers: int) -> d
         if node in out:
             out[node].update(over)
     return out
-
-
-def container_record_options(recorder_options: list[str]) -> list[str]:
-    """The container's ``--record-*`` options from the recorder's (``parameters.recorder``).
-
-    ``chunk_size``, ``flush_interval`` and ``log_time`` mean the same in-process; ``poll_interval``
-    and ``depth`` are about DDS subscriptions, which the in-process recorder has none of.
-    """
-    keep = {"--chunk-size", "--flush-interval", "--log-time"}
-    pairs = zip(recorder_options[::2], recorder_options[1::2], strict=True)
-    return [x for k, v in pairs if k in keep for x in ("--record-" + k[2:], v)]
 
 
 def write_params_file(params: dict[str, dict[str, Any]], path: Path) -> Path:

@@ -262,12 +262,26 @@ PER_SAMPLE_TOPICS = (
 )
 
 
+def per_sample_topics(namespace: str = "/flexarm") -> list[str]:
+    """The absolute names of :data:`PER_SAMPLE_TOPICS` in ``namespace``, and ``/clock``."""
+    ns = namespace.rstrip("/")
+    return [f"{ns}/{t}" for t in PER_SAMPLE_TOPICS] + ["/clock"]
+
+
 def lockstep_expected(namespace: str, last_k: int) -> dict[str, int]:
     """{topic: K + 1} for the per-sample topics (and ``/clock``) of a lockstep run that ended by itself."""
-    ns = namespace.rstrip("/")
-    out = {f"{ns}/{t}": int(last_k) + 1 for t in PER_SAMPLE_TOPICS}
-    out["/clock"] = int(last_k) + 1
-    return out
+    return dict.fromkeys(per_sample_topics(namespace), int(last_k) + 1)
+
+
+def container_record_options(recorder_options: list[str]) -> list[str]:
+    """The loop container's ``--record-*`` options from the recorder's (``parameters.recorder``).
+
+    ``chunk_size``, ``flush_interval`` and ``log_time`` mean the same in-process; ``poll_interval``
+    and ``depth`` are about DDS subscriptions, which the in-process recorder has none of.
+    """
+    keep = {"--chunk-size", "--flush-interval", "--log-time"}
+    pairs = zip(recorder_options[::2], recorder_options[1::2], strict=True)
+    return [x for k, v in pairs if k in keep for x in ("--record-" + k[2:], v)]
 
 
 #: Exit code of the plant node when its range check stopped the run (one definition, in the plant's config).
