@@ -287,9 +287,15 @@ def test_a_dead_telemetry_process_stops_the_loop_with_a_clear_error(started: Any
         [str(SCEN), "--set", "duration=30.0", "--container", "--record", str(bag)], 113, tmp_path / "l.log"
     )
     kids = _recording(p, bag)
+    from flexarm_tools.shm import held_segments, remove_orphan_segments
+
     tel = next(k for k in kids if "flexarm_launch.telemetry" in Path(f"/proc/{k}/cmdline").read_text())
+    segments = held_segments(tel)  # a killed participant leaves its shared memory behind
     os.kill(tel, signal.SIGKILL)
-    assert p.wait(timeout=30) != 0
+    try:
+        assert p.wait(timeout=30) != 0
+    finally:
+        remove_orphan_segments(segments)
     # the launcher's output and the container's log (next to the bag)
     text = (tmp_path / "l.log").read_text() + "".join(f.read_text() for f in tmp_path.glob("bag.logs/*.log"))
     assert "the telemetry process went away (exit -9): the loop stops" in text, text[-3000:]

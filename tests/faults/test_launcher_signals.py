@@ -351,6 +351,13 @@ def test_overwrite_accepts_only_a_flexarm_bag(tmp_path: Path, monkeypatch: pytes
     other.mkdir()
     (other / "thesis.tex").write_text("x")
     assert "holds 'thesis.tex'" in check_record_dir(other, overwrite=True)
+    plotted = _fake_bag(tmp_path / "plotted")  # a bag `flexarm plot` (make demo) wrote its figures into
+    (plotted / "plots").mkdir()
+    for name in ("fig5_tracking.png", "summary.json"):
+        (plotted / "plots" / name).write_text("x")
+    assert check_record_dir(plotted, overwrite=True) is None
+    (plotted / "plots" / "notes.txt").write_text("x")
+    assert "holds 'plots'" in check_record_dir(plotted, overwrite=True)
     mixed = _fake_bag(tmp_path / "mixed")
     (mixed / "data.csv").write_text("1,2")
     assert "holds 'data.csv'" in check_record_dir(mixed, overwrite=True)

@@ -40,6 +40,11 @@ def _mcap_written_by_recorder(path: Path) -> bool:
     return False
 
 
+def _plot_file(path: Path) -> bool:
+    """What ``flexarm plot --out DIR/plots`` writes there (``make demo``): figures and summary.json."""
+    return path.is_file() and (path.suffix == ".png" or path.name == "summary.json")
+
+
 def bag_problem(path: Path) -> str | None:
     """Why the existing directory ``path`` is not a flexarm bag (None: it is one)."""
     if not path.is_dir():
@@ -63,7 +68,7 @@ def bag_problem(path: Path) -> str | None:
                     return f"holds {e.name}, not written by the flexarm recorder"
             else:
                 is_bag = True
-        elif e.name == "plots" and e.is_dir() and all(x.suffix == ".png" for x in e.iterdir()):
+        elif e.name == "plots" and e.is_dir() and all(_plot_file(x) for x in e.iterdir()):
             continue
         elif e.name in BAG_FILES and e.is_file():
             continue
