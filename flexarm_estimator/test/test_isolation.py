@@ -42,6 +42,59 @@ def test_unit_jumps_equal_apply_impulse(model):
         np.testing.assert_allclose(E[h], model.apply_impulse(v, link, x, 1.0) - v, rtol=1e-10, atol=1e-12)
 
 
+def _history(model, samples: int = 60) -> ImpactIsolator:
+    """An isolator holding the updates and torques of a run just after an impact (link 2, 0.2 m)."""
+    keep: list = []
+    _events(model, 2, 0.2, seed=4, t_c=0.0405, samples=samples, window=30, noise="rates", keep=keep)
+    return keep[0].isolator
+
+
+def test_glr_signatures_by_transition_matrices_equal_the_difference_along_each_jump(model):
+    # isolate(): G_h = C Φ (I - K C) ... Φ g_h with one Φ per sample (n + 1 states through the
+    # RK4 step); the reference is the finite difference along every hypothesis's own jump
+    iso = _history(model)
+    recs = list(iso._hist)[-4:]
+    E = iso.unit_jumps(recs[0][1].x)
+    G = iso._signatures(recs, E)
+    ref, Er = [], E.copy()
+    for j in range(len(recs) - 1):
+        x, f = recs[j][1].x, recs[j][2]
+        scale = 1e-6 / np.max(np.abs(Er), axis=1, keepdims=True)
+        pts = model.step(np.vstack([x[None, :], x + scale * Er]), f)
+        Er = (pts[1:] - pts[0]) / scale
+        Gr = Er @ iso.C.T
+        ref.append(Gr)
+        Er = Er - Gr @ recs[j + 1][1].gain.T
+    ref = np.array(ref)
+    assert G.shape == ref.shape == (3, len(iso.grid), 4)
+    np.testing.assert_allclose(G, ref, rtol=1e-5, atol=1e-6 * np.abs(ref).max())
+
+
+def test_refine_sensitivities_equal_the_open_loop_difference_along_each_jump(model):
+    # refine(): G_h(m) = C ∂x₀(m)/∂v̇ g_h, from one run per rate axis and onset
+    iso = _history(model)
+    hist = list(iso._hist)
+    a0, onsets = 3, 3
+    xs = [np.asarray(hist[a0 - 1][1].x, float)]
+    for j in range(a0, len(hist)):
+        xs.append(model.step(xs[-1][None, :], hist[j - 1][2])[0])
+    Y = iso._sensitivities(xs, hist, a0, onsets)
+    M = len(hist) - a0
+    assert Y.shape == (onsets, len(iso._vel), M, 4)
+    grid = iso.refine_grid[::7]
+    for p in range(onsets):
+        a = a0 + p
+        E = iso.unit_jumps(xs[p], grid)
+        G = np.einsum("hv,vmo->hmo", E[:, iso._vel], Y[p])
+        assert not np.any(G[:, :p])  # nothing before the onset
+        s = 1e-6 / np.max(np.abs(E), axis=1, keepdims=True)
+        X = xs[p] + s * E
+        for j in range(a, len(hist)):
+            X = model.step(X, hist[j - 1][2])
+            ref = ((X - xs[j - a0 + 1]) / s) @ iso.C.T
+            np.testing.assert_allclose(G[:, j - a0], ref, rtol=1e-4, atol=1e-5 * np.abs(ref).max())
+
+
 def _events(
     model,
     link: float,
@@ -56,10 +109,12 @@ def _events(
     V_event=None,
     samples: int = 1010,
     noise: str = "all",
+    keep: list | None = None,
 ):
     """(k, isolation) of every event, and (k, refined isolation) of every refinement.
 
     ``noise``: the states the process noise W drives, in the plant and in the filter's Q_d.
+    ``keep``: a list the estimator is appended to (its isolator's history, after the run).
     """
     truth = model if truth is None else truth
     plant = Plant(truth, seed=seed, process_noise_states=noise, substeps=None if truth is not model else 1)
@@ -73,6 +128,8 @@ def _events(
         event_covariance=np.r_[np.full(4, 1e-2), np.zeros(4), 1.0, 1.0, 0.0, 0.0] if window else None,
         event_observation_covariance=V_event,
     )
+    if keep is not None:
+        keep.append(est)
     asm = SampleAssembler(DT_NS)
     pd = PD()
     f = np.zeros(2)

@@ -360,6 +360,15 @@ class FlexarmNode(Node):
         #: output after the driver's ``write``, off the critical path).
         self.outbox: list[tuple[Any, Any]] | None = None
 
+    def get_logger(self) -> Any:
+        """The node's logger, as :class:`~flexarm_sim.fast_logging.FastLogger` (µs per message, not ms)."""
+        logger = self.__dict__.get("_flexarm_logger")
+        if logger is None:
+            from flexarm_sim.fast_logging import fast_logger
+
+            logger = self._flexarm_logger = fast_logger(super().get_logger())
+        return logger
+
     def emit(self, publisher: Any, msg: Any) -> None:
         """Publish ``msg`` on ``publisher``, or queue it in :attr:`outbox` when one is set.
 

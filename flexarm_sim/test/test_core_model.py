@@ -285,6 +285,20 @@ def test_contact_jacobian_is_the_virtual_work_of_a_normal_force(model):
         model.contact_jacobian(V[0], 3, 0.1)
 
 
+def test_contact_jacobians_of_many_points_are_the_single_point_rows(model):
+    # the isolator's hypothesis grids: both links, beam and tip unit, in any order
+    pts = [(2, 0.29), (1, 0.05), (2, 0.01), (1, 0.33), (1, 0.3), (2, 0.28), (1, 0.15)]
+    for v in random_states(model, 3, seed=11):
+        J = model.contact_jacobians(v, pts)
+        assert J.shape == (len(pts), model.n_q)
+        for row, (link, x) in zip(J, pts, strict=True):
+            np.testing.assert_allclose(row, model.contact_jacobian(v, link, x), rtol=1e-13, atol=1e-15)
+    with pytest.raises(ValueError, match="^position:"):
+        model.contact_jacobians(v, [(1, 0.1), (2, 0.5)])
+    with pytest.raises(ValueError, match="^link:"):
+        model.contact_jacobians(v, [(0, 0.1)])
+
+
 def test_impulse_changes_momentum_by_jt_s0(model):
     V = random_states(model, 5, seed=9, big=False)
     N = model.n_modes

@@ -52,6 +52,9 @@ import numpy as np
 
 from .ukf import UpdateResult
 
+#: Forward-difference step of the signatures' Jacobians (state units: m, rad, m/s, rad/s).
+FD_STEP = 1e-6
+
 
 @dataclass(frozen=True)
 class Isolation:
@@ -112,6 +115,9 @@ class ImpactIsolator:
         self.refine_grid = self._grid(refine_positions)
         Vm = np.eye(4) if V is None else np.asarray(V, dtype=float)
         self._whiten = np.linalg.inv(np.linalg.cholesky(Vm))  # V^{-1/2} (lower Cholesky factor)
+        idx = np.arange(model.n_state)
+        self._vel = np.r_[idx[model.idx_du], idx[model.idx_dtheta]]  # the rates, which a jump moves
+        self._phi_cache: dict = {}
         need = self.window + self.max_onset_lag + 2
         self._hist: deque[tuple[int, UpdateResult, np.ndarray]] = deque(maxlen=max(int(history), need))
 
@@ -137,16 +143,18 @@ class ImpactIsolator:
             k, res, _ = self._hist[-1]
             self._hist[-1] = (k, res, np.asarray(torque, dtype=float))
 
-    def unit_jumps(self, v: np.ndarray, grid: list[tuple[int, float]] | None = None) -> np.ndarray:
+    def unit_jumps(
+        self, v: np.ndarray, grid: list[tuple[int, float]] | None = None, M: np.ndarray | None = None
+    ) -> np.ndarray:
         """State jumps g_h (H, n) of a unit impulse for every hypothesis: Δq̇ = M⁻¹ Jᵀ (eq. 5, design.md).
 
         Same as ``model.apply_impulse(v, link, x, 1) − v`` (test_isolation.py), with one mass matrix.
-        ``grid``: the hypotheses (default: the event-time grid).
+        ``grid``: the hypotheses (default: the event-time grid); ``M``: the mass matrix at v, if known.
         """
         model = self.model
         grid = self.grid if grid is None else grid
-        M = np.asarray(model.mass_matrix(v), dtype=float)
-        J = np.array([model.contact_jacobian(v, link, x) for link, x in grid])  # (H, n_q)
+        M = np.asarray(model.mass_matrix(v), dtype=float) if M is None else M
+        J = model.contact_jacobians(v, grid)  # (H, n_q)
         dq = np.linalg.solve(M, J.T).T
         N2 = 2 * model.n_modes
         E = np.zeros((len(grid), model.n_state))
@@ -154,25 +162,43 @@ class ImpactIsolator:
         E[:, model.idx_dtheta] = dq[:, N2:]
         return E
 
+    def _transition(self, x: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """Φ = ∂F/∂v (n, n) of the RK4 step at (x, f): one batched ``model.step`` of n + 1 states.
+
+        A forward difference per state axis (step 1e-6 in state units). The signatures below are
+        linear in the jump, so Φ applied to every hypothesis equals the difference along each
+        hypothesis's own jump to first order (test_isolation.py), at n + 1 states per sample
+        instead of one per hypothesis.
+        """
+        n = x.shape[0]
+        pts = self.model.step(np.vstack([x[None, :], x + FD_STEP * np.eye(n)]), f)
+        return ((pts[1:] - pts[0]) / FD_STEP).T
+
     def _signatures(self, recs: list[tuple[int, UpdateResult, np.ndarray]], E: np.ndarray) -> np.ndarray:
         """G_h(m), m = 1..len(recs)−1, shape (M, H, 4), from the unit jumps E at the onset."""
-        model, C = self.model, self.C
+        C = self.C
         out = []
         for j in range(len(recs) - 1):
-            xj, fj = recs[j][1].x, recs[j][2]
-            scale = 1e-6 / np.maximum(np.max(np.abs(E), axis=1, keepdims=True), 1e-300)
-            pts = model.step(np.vstack([xj[None, :], xj + scale * E]), fj)
-            E = (pts[1:] - pts[0]) / scale  # Φ e (finite difference of the RK4 step)
+            E = E @ self._phi(recs[j]).T  # Φ e
             G = E @ C.T
             out.append(G)
             E = E - G @ recs[j + 1][1].gain.T  # (I − K C) e
         return np.array(out)
+
+    def _phi(self, rec: tuple[int, UpdateResult, np.ndarray]) -> np.ndarray:
+        """Φ of the step from a recorded sample (cached per sample: every onset lag shares it)."""
+        key = (rec[0], id(rec[1]))
+        phi = self._phi_cache.get(key)
+        if phi is None:
+            phi = self._phi_cache[key] = self._transition(np.asarray(rec[1].x, float), rec[2])
+        return phi
 
     def isolate(self) -> Isolation | None:
         """Fit all hypotheses and onsets to the recorded innovations; None without enough history."""
         if len(self._hist) < 2:
             return None
         hist = list(self._hist)
+        self._phi_cache: dict = {}
         # the jumps hardly change over a few samples: one set at the latest onset serves all onsets
         E0 = self.unit_jumps(hist[-2][1].x)
         best: tuple | None = None
@@ -198,6 +224,31 @@ class ImpactIsolator:
         llr_h, h, s, onset, other = best
         link, x = self.grid[h]
         return Isolation(link=link, position=x, impulse=s, onset=onset, llr=llr_h, llr_other_link=other)
+
+    def _sensitivities(self, xs: list[np.ndarray], hist: list, a0: int, n_onsets: int) -> np.ndarray:
+        """C ∂x₀(j)/∂v̇(a − 1) for onsets a = a0 .. a0 + n_onsets − 1 and j = a0 .. n − 1: (P, n_v, M, 4).
+
+        The open-loop run from x₀(a − 1) + ε e_i, i over the rate components (the only ones an
+        impulse jumps, eq. 5), minus the nominal run ``xs``, over ε; 0 for j < a. One batched
+        ``model.step`` per sample for all onsets (n_v rows each) instead of one per hypothesis and
+        onset: a hypothesis's signature is then its jump times these columns (linear to first
+        order, as the finite difference along the jump was).
+        """
+        model, C = self.model, self.C
+        n = len(hist)
+        vel = self._vel
+        nv = len(vel)
+        basis = FD_STEP * np.eye(model.n_state)[vel]
+        Y = np.zeros((n_onsets, nv, n - a0, 4))
+        X = np.zeros((n_onsets * nv, model.n_state))
+        for j in range(a0, n):  # the step from sample j − 1 to j, with the torque applied after j − 1
+            p = j - a0
+            if p < n_onsets:  # onset a = j starts from x₀(j − 1)
+                X[p * nv : (p + 1) * nv] = xs[p] + basis
+            live = min(p + 1, n_onsets) * nv
+            X[:live] = model.step(X[:live], hist[j - 1][2])
+            Y[: live // nv, :, p, :] = (((X[:live] - xs[p + 1]) / FD_STEP) @ C.T).reshape(-1, nv, 4)
+        return Y
 
     def refine(self, event_key: int, V: np.ndarray | None = None) -> Isolation | None:
         """Output-error fit of link, position, impulse and onset over the samples since the event.
@@ -230,34 +281,41 @@ class ImpactIsolator:
             xs.append(np.asarray(model.step(xs[-1][None, :], hist[j - 1][2]))[0])
         y_meas = np.array([hist[j][1].innovation + hist[j][1].y_pred for j in range(a0, n)])
         b = ((y_meas - np.array(xs[1:]) @ C.T) @ whiten.T).reshape(-1)  # whitened y − y₀, (4M,)
-        M = n - a0
+
+        # onsets a = a0 .. : k_a − 1 is the last sample before the jump; up to k_d + 1, a jump at
+        # t_{k_d} itself (the limit of an impact late in the last interval)
+        onsets = list(range(a0, min(i_d + 1, n - 1) + 1))
+        Y = self._sensitivities(xs, hist, a0, len(onsets)) @ whiten.T  # (onsets, n_v, M, 4) whitened
+        vel = self._vel
+
+        mass: dict[int, np.ndarray] = {}  # M(x₀(a − 1)) per onset: the fine stage reuses them
 
         def signatures(grid: list[tuple[int, float]], a: int) -> np.ndarray:
             """Whitened G (H, 4M) of a unit impulse on ``grid`` with onset sample a (0 before it)."""
-            x_a = xs[a - a0]  # x₀(a − 1)
-            E = self.unit_jumps(x_a, grid)
-            scale = 1e-6 / np.maximum(np.max(np.abs(E), axis=1, keepdims=True), 1e-300)
-            X = x_a[None, :] + scale * E
-            G = np.zeros((len(grid), M, 4))
-            for j in range(a, n):
-                X = model.step(X, hist[j - 1][2])
-                G[:, j - a0, :] = ((X - xs[j - a0 + 1]) / scale) @ C.T
-            return (G @ whiten.T).reshape(len(grid), -1)
+            if a not in mass:
+                mass[a] = np.asarray(model.mass_matrix(xs[a - a0]), dtype=float)
+            E = self.unit_jumps(xs[a - a0], grid, mass[a])[:, vel]  # jumps at x₀(a − 1): rates only
+            return E @ Y[a - a0].reshape(len(vel), -1)
 
         def fit(grid: list[tuple[int, float]], onsets: list[int], taus: list[tuple[int, float]]) -> tuple:
-            sigs = [signatures(grid, a) for a in onsets]
-            best: tuple | None = None
-            for p, tau in taus:
-                Gm = sigs[p] if tau == 0.0 else (1.0 - tau) * sigs[p] + tau * sigs[p + 1]
-                d = Gm @ b
-                gain = d * d / np.maximum(np.einsum("hi,hi->h", Gm, Gm), 1e-300)  # drop of ‖b − s G‖²
-                h = int(np.argmax(gain))
-                if best is None or gain[h] > best[0]:
-                    best = (float(gain[h]), h, gain, Gm, p, tau)
-            return best
+            """Best (gain, h, gains of its τ, its signatures, p, τ) over hypotheses and (p, τ)."""
+            sigs = np.array([signatures(grid, a) for a in onsets])  # (P, H, 4M)
+            # G = (1 − τ) G_p + τ G_{p+1} is linear in τ: its G·b and ‖G‖² from those of the G_p
+            d = sigs @ b
+            nn = np.einsum("phi,phi->ph", sigs, sigs)
+            cross = np.zeros_like(nn)
+            cross[:-1] = np.einsum("phi,phi->ph", sigs[:-1], sigs[1:])
+            pi = np.array([p for p, _ in taus])
+            nx = np.minimum(pi + 1, len(onsets) - 1)
+            t = np.array([tau for _, tau in taus])[:, None]
+            dd = (1.0 - t) * d[pi] + t * d[nx]
+            gg = (1.0 - t) ** 2 * nn[pi] + 2.0 * t * (1.0 - t) * cross[pi] + t * t * nn[nx]
+            gain = dd * dd / np.maximum(gg, 1e-300)  # drop of ‖b − s G‖² at the best s, (T, H)
+            i, h = np.unravel_index(int(np.argmax(gain)), gain.shape)  # the first of equal ones
+            p, tau = taus[i]
+            Gm = sigs[p] if tau == 0.0 else (1.0 - tau) * sigs[p] + tau * sigs[p + 1]
+            return float(gain[i, h]), int(h), gain[i], Gm, p, tau
 
-        # G(k_d + 1): a jump at t_{k_d} itself, the limit of an impact late in the last interval
-        onsets = list(range(a0, min(i_d + 1, n - 1) + 1))
         taus = [(0, 0.0)] + [(p, float(t)) for p in range(len(onsets) - 1) for t in np.linspace(0.1, 1.0, 10)]
         grid = self.refine_grid
         links = np.array([g[0] for g in grid])

@@ -691,6 +691,30 @@ class FlexArmModel:
         J = self._jacobian_t(self._base_t(np.ascontiguousarray(V.T)), link, float(x))
         return np.ascontiguousarray(J.T).reshape(*shape, self.n_q)
 
+    def contact_jacobians(self, v: ArrayLike, points: Sequence[tuple[int, float]]) -> NDArray:
+        """``contact_jacobian`` of one state v (n_state,) at many points [(link, x m), ...]: (H, n_q).
+
+        The same rows as H calls of ``contact_jacobian`` (test_core_model.py), with the mode shapes
+        of all points in one evaluation per link (the isolator's hypothesis grids).
+        """
+        v = np.asarray(v, dtype=float).reshape(self.n_state)
+        N = self.n_modes
+        links = np.array([p[0] for p in points])
+        pos = np.array([float(p[1]) for p in points])
+        for link, x in points:
+            self._check_point(link, x)
+        xT = self._base_t(np.ascontiguousarray(v[:, None]))[:, 0]
+        J = np.zeros((len(points), self.n_q))
+        one, two = links == 1, links == 2
+        # link 1: [phi1(x), 0, x, 0]; link 2: [cos(th2 - th1) phi1(l1), phi2(x), L1 c + U1 s, x]
+        J[one, :N] = self.modes[0].phi(np.minimum(pos[one], self.params.link_length1))
+        J[one, 2 * N] = pos[one]
+        J[two, :N] = self._e1 * xT[_C]
+        J[two, N : 2 * N] = self.modes[1].phi(np.minimum(pos[two], self.params.link_length2))
+        J[two, 2 * N] = self.L1 * xT[_C] + xT[_U1] * xT[_S]
+        J[two, 2 * N + 1] = pos[two]
+        return J
+
     def apply_impulse(self, v: ArrayLike, link: int, x: float, s0: float) -> NDArray:
         """State just after a transverse impulse s0 (N s) at x (m) on link (eqs. 1-2, 5).
 
