@@ -99,7 +99,12 @@ def _wait_idle(pid: int, timeout: float, window: float = 0.5, busy: float = 0.1)
 def test_executable_starts_and_exits_0_on_sigint_and_sigterm(
     pkg: str, exe: str, spawn: Any, ros_context: Any
 ) -> None:
-    """Two instances (own namespaces) start together; one gets SIGINT, the other SIGTERM."""
+    """Three instances (own namespaces) start together: SIGINT, SIGTERM, and SIGINT twice.
+
+    The third is a launcher's child when the launcher is SIGKILLed: the kernel's parent-death
+    SIGINT, and another while the first is handled (measured: tracebacks, and an abort in a C++
+    destructor, until SIGINT stopped raising KeyboardInterrupt; ros_common.init_with_stop_handlers).
+    """
     import uuid
 
     from rclpy.node import Node
@@ -107,7 +112,11 @@ def test_executable_starts_and_exits_0_on_sigint_and_sigterm(
     path = ros2_run_path(pkg, exe)
     assert path.is_file(), f"{path} missing"
     tag = uuid.uuid4().hex[:6]
-    sigs = {f"/exe_{tag}_int": signal.SIGINT, f"/exe_{tag}_term": signal.SIGTERM}
+    sigs = {
+        f"/exe_{tag}_int": (signal.SIGINT,),
+        f"/exe_{tag}_term": (signal.SIGTERM,),
+        f"/exe_{tag}_twice": (signal.SIGINT, signal.SIGINT),
+    }
     watcher = Node("exe_watcher", namespace=f"/exe_{tag}_watch", context=ros_context)
     try:
         children = {ns: spawn([str(path), "--ros-args", "-r", f"__ns:={ns}"]) for ns in sigs}
@@ -122,9 +131,13 @@ def test_executable_starts_and_exits_0_on_sigint_and_sigterm(
             assert _wait_idle(child.pid, 30.0), f"{pkg}/{exe} never went idle:\n{child.output()}"
         t0 = time.monotonic()
         for ns, child in children.items():
-            child.send(sigs[ns])
+            child.send(sigs[ns][0])
+        time.sleep(0.05)  # the first is being handled: the nodes are stopping
         for ns, child in children.items():
-            name = signal.Signals(sigs[ns]).name
+            for sig in sigs[ns][1:]:
+                child.send(sig)
+        for ns, child in children.items():
+            name = " + ".join(signal.Signals(s).name for s in sigs[ns])
             rc = child.wait(max(0.1, 5.0 - (time.monotonic() - t0)))
             out = child.output()
             assert rc is not None, f"{pkg}/{exe} still running 5 s after {name}"

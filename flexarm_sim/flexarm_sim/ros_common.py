@@ -13,6 +13,7 @@ import array
 import math
 import os
 import signal
+import threading
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -63,6 +64,11 @@ REACTIVE_QOS = QoSProfile(
 
 #: How long a :class:`DataPublisher` waits, before it is destroyed, for its samples to be acknowledged.
 ACK_WAIT_S = 10.0
+#: Set once SIGINT or SIGTERM stops this process: its publishers then go without waiting for
+#: acknowledgements (:meth:`DataPublisher.destroy`). rclpy shuts its context down from a signal
+#: thread of its own, so the main thread can reach ``destroy`` while the context is still valid,
+#: and readers in processes that the same signal ends (a launcher's children) never acknowledge.
+STOP_SIGNALLED = threading.Event()
 #: A :class:`DataPublisher` held back by a reader warns after this many seconds, then every
 #: FLOW_LOG_PERIOD_S.
 FLOW_WARN_AFTER_S = 1.0
@@ -150,6 +156,8 @@ class DataPublisher(Publisher):
             except Exception as exc:  # noqa: BLE001
                 if not self._held_back(exc):
                     raise
+            if STOP_SIGNALLED.is_set():  # the process is stopping: the sample is dropped
+                return
             now = time.monotonic()
             # let other threads have the GIL (held during the try): in a composed process the
             # middleware's own threads may need it to deliver what frees the writer's history
@@ -172,14 +180,19 @@ class DataPublisher(Publisher):
     def destroy(self) -> None:
         """Wait (bounded) until every sample is acknowledged, then destroy the publisher."""
         published = getattr(self, "_flexarm_published", True)  # False: never published (nothing to wait for)
-        if published and self.qos_profile.reliability == ReliabilityPolicy.RELIABLE and _context_ok(self):
+        if (
+            published
+            and self.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+            and _context_ok(self)
+            and not STOP_SIGNALLED.is_set()
+        ):
             from rclpy.duration import Duration
 
             # short waits with the GIL released in between (see publish), ACK_WAIT_S in all
             end = time.monotonic() + ACK_WAIT_S
             try:
                 while not self.wait_for_all_acked(Duration(nanoseconds=50_000_000)):
-                    if time.monotonic() >= end or not _context_ok(self):
+                    if time.monotonic() >= end or not _context_ok(self) or STOP_SIGNALLED.is_set():
                         break
                     time.sleep(0.002)
             except Exception:  # noqa: BLE001 (the context went away meanwhile)
@@ -442,15 +455,13 @@ def parameter_descriptor(param: Any, read_only: bool = True) -> Any:
 
 
 def spin_until_done(executor: Any, nodes: Sequence[Any], poll_s: float = 0.1) -> None:
-    """Spin ``executor`` until rclpy shuts down or any node sets ``node.done = True``.
+    """Spin ``executor`` until rclpy shuts down, a stop signal arrives or a node sets ``node.done = True``.
 
     ``EventsExecutor.spin()`` does not return when the context shuts down (rclpy
     9.1.2), so we loop on ``spin_once`` with a timeout; a node ends the process
     (e.g. the plant after its duration) by setting ``done``.
     """
-    import rclpy
-
-    while rclpy.ok() and not any(getattr(n, "done", False) for n in nodes):
+    while running() and not any(getattr(n, "done", False) for n in nodes):
         executor.spin_once(timeout_sec=poll_s)
 
 
@@ -495,9 +506,7 @@ def run_nodes(
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    rclpy.init(args=list(args) if args is not None else None)
-    # SIGTERM behaves like SIGINT: shut rclpy down and leave the spin loop.
-    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    init_with_stop_handlers(args)
     nodes: list[Any] = []
     ex = None
     try:
@@ -513,7 +522,7 @@ def run_nodes(
             ex.add_node(n)
         _spin_profiled(ex, nodes)
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        STOP_SIGNALLED.set()
     finally:
         close_nodes(nodes, ex)
     return max([int(getattr(n, "exit_code", 0) or 0) for n in nodes] or [0])
@@ -532,6 +541,59 @@ def close_nodes(nodes: Sequence[Any], executor: Any = None) -> None:
     for n in nodes:
         n.destroy_node()
     rclpy.try_shutdown()
+    if _STOP_HANDLERS and threading.current_thread() is threading.main_thread():
+        # Nothing is left to stop. The interpreter's finalization (0.3-0.7 s here: numba, the
+        # DDS libraries) resets Python-handled signals to SIG_DFL, and a second SIGINT then killed
+        # the process (exit -2 after a clean stop); ignored ones stay ignored.
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
+
+
+def init_with_stop_handlers(args: Sequence[str] | None = None) -> None:
+    """``rclpy.init(args)`` with SIGINT and SIGTERM handled here, the same way: they set a flag.
+
+    Either signal sets :data:`STOP_SIGNALLED`, and nothing else happens in the handler: the spin
+    loop (``spin_until_done``, the loop container) sees it within one poll (0.1 s) and the process
+    closes its nodes (``close_nodes``: no acknowledgement waits) and shuts rclpy down, between
+    callbacks. A publisher held back by a reader drops its sample once the flag is set.
+
+    rclpy's own handler (``SignalHandlerOptions.NO``: not installed) chains to Python's, whose
+    ``KeyboardInterrupt`` lands wherever the main thread is, and a process can get SIGINT twice.
+    Measured with a launcher killed by SIGKILL (its children get their parent-death SIGINT): every
+    child saw a second ``KeyboardInterrupt`` while it handled the first, in the middle of destroying
+    its nodes; the plant aborted in a C++ destructor (``terminate called after throwing
+    pybind11::error_already_set``), the others ended with tracebacks. Shutting rclpy down from the
+    handler instead (as SIGTERM did) runs in the middle of a callback: its next publish failed
+    ("destruction was requested"), and one held-back publisher never returned.
+    """
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=list(args) if args is not None else None, signal_handler_options=SignalHandlerOptions.NO)
+    _install_stop_handlers()
+
+
+#: True once :func:`init_with_stop_handlers` installed the handlers (``close_nodes`` then ignores
+#: the signals: the process is ending).
+_STOP_HANDLERS: list[bool] = []
+
+
+def _install_stop_handlers() -> None:
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, _set_stop)
+        _STOP_HANDLERS[:] = [True]
+
+
+def _set_stop(*_: Any) -> None:
+    STOP_SIGNALLED.set()
+
+
+def running() -> bool:
+    """True while rclpy is up and no stop signal arrived (what the spin loops test)."""
+    import rclpy
+
+    return rclpy.ok() and not STOP_SIGNALLED.is_set()
 
 
 def run_node(

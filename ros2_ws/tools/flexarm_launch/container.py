@@ -44,7 +44,6 @@ import argparse
 import gc
 import importlib
 import os
-import signal
 import sys
 import time
 from pathlib import Path
@@ -265,7 +264,6 @@ class LoopContainer:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point; exit codes as the plant's (0 done, 2 bad parameter, 4 range stop, 1 failure)."""
-    import rclpy
     from rclpy.executors import ExternalShutdownException
 
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -342,8 +340,9 @@ def main(argv: list[str] | None = None) -> int:
         except (ValueError, ImportError, OSError, TypeError, AttributeError) as exc:
             print(f"flexarm container: {exc}", file=sys.stderr)
             return exit_codes.BAD_PARAMETER
-    rclpy.init(args=["flexarm_container", *argv[cut:]])
-    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    from flexarm_sim.ros_common import STOP_SIGNALLED, init_with_stop_handlers, running
+
+    init_with_stop_handlers(["flexarm_container", *argv[cut:]])  # SIGINT, SIGTERM: running() false
     from flexarm_controller.smc_node import SmcNode
     from flexarm_estimator.ukf_node import UkfNode
     from flexarm_sim.plant_node import PlantNode
@@ -388,10 +387,10 @@ def main(argv: list[str] | None = None) -> int:
             ex.add_node(n)
         log = plant.get_logger()
         log.info(f"loop container: hardware {a.hardware}, {plant.cfg.mode}; waiting for the start")
-        while rclpy.ok() and not plant.started and not plant.done:
+        while running() and not plant.started and not plant.done:
             ex.spin_once(timeout_sec=0.05)
             link.flush()
-        if not rclpy.ok() or plant.done:
+        if not running() or plant.done:
             return plant.exit_code
         if plant.cfg.mode == "realtime":
             prio = plant.cfg.realtime_priority if a.priority is None else a.priority
@@ -400,24 +399,25 @@ def main(argv: list[str] | None = None) -> int:
         from flexarm_launch.telemetry import TelemetryError
 
         try:
-            loop.run(ex, rclpy.ok)
+            loop.run(ex, running)
         except TelemetryError as exc:  # its process died: no topics, no recording; the loop stops
             where = (
                 f"; {a.record} holds what was flushed (flexarm info --recover {a.record})" if a.record else ""
             )
             log.error(f"{exc}: the loop stops{where}")
             return exit_codes.FAILURE
-        if loop.stats.pending and rclpy.ok():  # the last, partial window
+        if loop.stats.pending and running():  # the last, partial window
             loop.publish_status(loop.driver.last_sample.stamp_ns)
         link.flush(force=True)
         log.info(loop.summary())
-        if not plant.done and not plant.halted and rclpy.ok():
+        if not plant.done and not plant.halted and running():
             plant._on_finished(f"container finished: {loop.stats.samples} samples")  # noqa: SLF001
-        while rclpy.ok() and not plant.done:  # a range stop ends 0.3 s later (exit 4)
+        while running() and not plant.done:  # a range stop ends 0.3 s later (exit 4)
             ex.spin_once(timeout_sec=0.05)
             link.flush()
         return max(int(getattr(n, "exit_code", 0) or 0) for n in nodes)
     except (KeyboardInterrupt, ExternalShutdownException):  # SIGINT/SIGTERM while waiting: a clean stop
+        STOP_SIGNALLED.set()
         return exit_codes.OK
     finally:
         if link is not None:  # every exit path: what the loop made is published and the bag finished

@@ -324,7 +324,11 @@ class TelemetryLink(_Link):
                 view.release()
                 buf.clear()
         except BrokenPipeError:
-            raise TelemetryError(f"the telemetry process went away (exit {self.proc.poll()})") from None
+            try:  # the pipe breaks as the process dies; its exit status follows a moment later
+                code = self.proc.wait(timeout=1.0)
+            except subprocess.TimeoutExpired:
+                code = None
+            raise TelemetryError(f"the telemetry process went away (exit {code})") from None
 
     def subscription_count(self, topic: str) -> int:
         """Readers matched by the telemetry writer of ``topic`` (as last reported, every 0.1 s)."""

@@ -80,6 +80,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import signal
 import sys
@@ -474,9 +475,14 @@ def make_recorder_node(cfg: RecorderConfig, context: Any = None) -> Any:
             rclpy.try_shutdown(context=self.context)
 
         def request_stop(self) -> None:
-            """Stop once the messages in flight are taken (0.2 s quiet, 2 s at most); twice: now."""
+            """Stop once the messages in flight are taken (0.2 s quiet, 2 s at most); twice: at the next poll.
+
+            Called from the signal handler too: the second request does not shut rclpy down
+            itself (that would land in the middle of whatever the main thread runs, and the
+            executor's next wait raised RCLError), it makes the next poll do it.
+            """
             if self._stop_requested is not None:
-                self._shutdown()
+                self._stop_requested = -math.inf  # waited = inf >= STOP_MAX_S at the next poll
                 return
             self._stop_requested = time.monotonic()
 
