@@ -71,15 +71,19 @@ def test_glr_signatures_by_transition_matrices_equal_the_difference_along_each_j
 
 
 def test_refine_sensitivities_equal_the_open_loop_difference_along_each_jump(model):
-    # refine(): G_h(m) = C ∂x₀(m)/∂v̇ g_h, from one run per rate axis and onset
+    # refine(): G_h(m) = C ∂x₀(m)/∂v̇ g_h, from one run per rate axis and onset (refinement.py)
+    from flexarm_estimator.core.refinement import Refinement
+
     iso = _history(model)
     hist = list(iso._hist)
     a0, onsets = 3, 3
-    xs = [np.asarray(hist[a0 - 1][1].x, float)]
-    for j in range(a0, len(hist)):
-        xs.append(model.step(xs[-1][None, :], hist[j - 1][2])[0])
-    Y = iso._sensitivities(xs, hist, a0, onsets)
     M = len(hist) - a0
+    r = Refinement(iso, hist[a0 - 1], onsets - 1, M)
+    for j in range(a0, len(hist)):
+        assert not r.complete
+        r.add(hist[j - 1], hist[j])
+    assert r.complete and r.n_onsets == onsets
+    xs, Y = r.xs, r.Y
     assert Y.shape == (onsets, len(iso._vel), M, 4)
     grid = iso.refine_grid[::7]
     for p in range(onsets):
@@ -93,6 +97,36 @@ def test_refine_sensitivities_equal_the_open_loop_difference_along_each_jump(mod
             X = model.step(X, hist[j - 1][2])
             ref = ((X - xs[j - a0 + 1]) / s) @ iso.C.T
             np.testing.assert_allclose(G[:, j - a0], ref, rtol=1e-4, atol=1e-5 * np.abs(ref).max())
+    with pytest.raises(ValueError, match="more samples than its window"):
+        r.add(hist[-2], hist[-1])
+
+
+def test_refinement_sample_by_sample_equals_the_fit_at_once(model):
+    # what the estimator does (begin_refinement, record feeds it, finish_refinement) gives the very
+    # numbers refine() gives from the recorded history; events 1-3 samples into the history: 2, 3
+    # and 4 onsets (the earliest onset k_d - max_onset_lag clipped at the history's start)
+    iso = _history(model, samples=80)
+    hist = list(iso._hist)
+    V = np.diag([2e-8, 3e-8, 1e-8, 1.5e-8])
+    assert len(hist) == 3 + 1 + iso.window
+    for i_d in (1, 2, 3):
+        # the estimator's order: set_torque (applied after the previous sample), then record
+        twin = ImpactIsolator(model, window=iso.window)
+        for k, (key, res, _) in enumerate(hist[: i_d + 1]):
+            if k:
+                twin.set_torque(hist[k - 1][2])
+            twin.record(key, res)
+        twin.begin_refinement(hist[i_d][0])
+        assert twin.finish_refinement(V) is None  # nothing after the event yet
+        twin.begin_refinement(hist[i_d][0])
+        for k in range(i_d + 1, i_d + 1 + iso.window):
+            twin.set_torque(hist[k - 1][2])
+            twin.record(hist[k][0], hist[k][1])
+        whole = ImpactIsolator(model, window=iso.window)
+        for key, res, f in hist[: i_d + 1 + iso.window]:
+            whole.record(key, res, f)
+        assert twin.finish_refinement(V) == whole.refine(hist[i_d][0], V)
+        assert twin.finish_refinement(V) is None  # dropped once fitted
 
 
 def _events(

@@ -185,15 +185,16 @@ class CollisionEstimator:
             else:
                 self.isolator.set_torque(sample.torques[0])
             self.isolator.record(sample.t_ns, result)
-            if self._refine is not None:
+            if self._refine is not None:  # the isolator's record advanced the refinement's runs
                 self._refine[1] -= 1
                 if self._refine[1] <= 0:
-                    refined = self.isolator.refine(self._refine[0], self.ukf.V)
+                    refined = self.isolator.finish_refinement(self.ukf.V)
                     self._refine = None
             if mon.event:
                 iso = self.isolator.isolate()
                 if self.isolator.window > 0:
                     self._refine = [sample.t_ns, self.isolator.window]
+                    self.isolator.begin_refinement(sample.t_ns)
         sel = mon.selected
         if mon.event:
             self._episode, self._quiet, self._latched = True, 0, True

@@ -50,10 +50,8 @@ from typing import Any
 
 import numpy as np
 
+from .refinement import FD_STEP, Refinement
 from .ukf import UpdateResult
-
-#: Forward-difference step of the signatures' Jacobians (state units: m, rad, m/s, rad/s).
-FD_STEP = 1e-6
 
 
 @dataclass(frozen=True)
@@ -113,11 +111,14 @@ class ImpactIsolator:
         self.grid = self._grid(positions)
         self._links = np.array([g[0] for g in self.grid])
         self.refine_grid = self._grid(refine_positions)
+        for grid in (self.grid, self.refine_grid):  # the model keeps their state-free rows (~0.2 ms each)
+            model.contact_jacobians(np.zeros(model.n_state), grid)
         Vm = np.eye(4) if V is None else np.asarray(V, dtype=float)
         self._whiten = np.linalg.inv(np.linalg.cholesky(Vm))  # V^{-1/2} (lower Cholesky factor)
         idx = np.arange(model.n_state)
         self._vel = np.r_[idx[model.idx_du], idx[model.idx_dtheta]]  # the rates, which a jump moves
         self._phi_cache: dict = {}
+        self._pending: Refinement | None = None
         need = self.window + self.max_onset_lag + 2
         self._hist: deque[tuple[int, UpdateResult, np.ndarray]] = deque(maxlen=max(int(history), need))
 
@@ -130,12 +131,20 @@ class ImpactIsolator:
         ]
 
     def reset(self) -> None:
-        """Forget the history (after a filter reset)."""
+        """Forget the history and a pending refinement (after a filter reset)."""
         self._hist.clear()
+        self._pending = None
 
     def record(self, key: int, result: UpdateResult, torque: np.ndarray | None = None) -> None:
-        """Keep the update of a sample (``key``: its index or stamp) and the torque applied after it."""
+        """Keep the update of a sample (``key``: its index or stamp) and the torque applied after it.
+
+        A pending refinement (``begin_refinement``) takes the sample too: its open-loop runs advance
+        by one step (the torque of the previous sample, set by ``set_torque``, was applied in between).
+        """
         self._hist.append((int(key), result, np.zeros(2) if torque is None else np.asarray(torque, float)))
+        r = self._pending
+        if r is not None and not r.complete and len(self._hist) >= 2:
+            r.add(self._hist[-2], self._hist[-1])
 
     def set_torque(self, torque: np.ndarray) -> None:
         """Torque applied after the newest recorded sample (known once the next sample arrives)."""
@@ -225,30 +234,39 @@ class ImpactIsolator:
         link, x = self.grid[h]
         return Isolation(link=link, position=x, impulse=s, onset=onset, llr=llr_h, llr_other_link=other)
 
-    def _sensitivities(self, xs: list[np.ndarray], hist: list, a0: int, n_onsets: int) -> np.ndarray:
-        """C ∂x₀(j)/∂v̇(a − 1) for onsets a = a0 .. a0 + n_onsets − 1 and j = a0 .. n − 1: (P, n_v, M, 4).
+    def start_refinement(self, event_key: int, samples_after: int) -> Refinement | None:
+        """The :class:`~.refinement.Refinement` of the event at ``event_key`` (k_d), fed the history.
 
-        The open-loop run from x₀(a − 1) + ε e_i, i over the rate components (the only ones an
-        impulse jumps, eq. 5), minus the nominal run ``xs``, over ε; 0 for j < a. One batched
-        ``model.step`` per sample for all onsets (n_v rows each) instead of one per hypothesis and
-        onset: a hypothesis's signature is then its jump times these columns (linear to first
-        order, as the finite difference along the jump was).
+        It will fit the samples k_0 = k_d − max_onset_lag .. k_d + ``samples_after``; the history
+        must hold k_0 − 1 and every sample after it that is already recorded. None when it does not.
         """
-        model, C = self.model, self.C
-        n = len(hist)
-        vel = self._vel
-        nv = len(vel)
-        basis = FD_STEP * np.eye(model.n_state)[vel]
-        Y = np.zeros((n_onsets, nv, n - a0, 4))
-        X = np.zeros((n_onsets * nv, model.n_state))
-        for j in range(a0, n):  # the step from sample j − 1 to j, with the torque applied after j − 1
-            p = j - a0
-            if p < n_onsets:  # onset a = j starts from x₀(j − 1)
-                X[p * nv : (p + 1) * nv] = xs[p] + basis
-            live = min(p + 1, n_onsets) * nv
-            X[:live] = model.step(X[:live], hist[j - 1][2])
-            Y[: live // nv, :, p, :] = (((X[:live] - xs[p + 1]) / FD_STEP) @ C.T).reshape(-1, nv, 4)
-        return Y
+        hist = list(self._hist)
+        keys = [h[0] for h in hist]
+        if int(event_key) not in keys:
+            return None
+        i_d = keys.index(int(event_key))
+        a0 = max(1, i_d - self.max_onset_lag)  # earliest onset: the first sample showing the jump
+        M = i_d - a0 + 1 + int(samples_after)
+        if a0 > i_d or M < 2:
+            return None
+        r = Refinement(self, hist[a0 - 1], i_d - a0 + 1, M)
+        for j in range(a0, min(len(hist), a0 + M)):
+            r.add(hist[j - 1], hist[j])
+        return r
+
+    def begin_refinement(self, event_key: int) -> None:
+        """Refine the event at ``event_key`` over the next ``window`` samples (``record`` feeds it)."""
+        self._pending = self.start_refinement(event_key, self.window)
+
+    def finish_refinement(self, V: np.ndarray | None = None) -> Isolation | None:
+        """The fit of the pending refinement, once its window is recorded (else None); it is then dropped."""
+        r, self._pending = self._pending, None
+        if r is None or not r.complete:
+            return None
+        return r.finish(self._whitening(V))
+
+    def _whitening(self, V: np.ndarray | None) -> np.ndarray:
+        return self._whiten if V is None else np.linalg.inv(np.linalg.cholesky(np.asarray(V, float)))
 
     def refine(self, event_key: int, V: np.ndarray | None = None) -> Isolation | None:
         """Output-error fit of link, position, impulse and onset over the samples since the event.
@@ -256,6 +274,7 @@ class ImpactIsolator:
         ``event_key``: the key of the sample at which the event fired (k_d); the history must
         still hold k_d − max_onset_lag − 1 and every sample after it. None when it does not.
         ``V``: the observation covariance that weights the fit (default: the constructor's).
+        The estimator runs the same fit sample by sample (``begin_refinement``): the same result.
 
         One open-loop run from v̂(k_0 − 1 | k_0 − 1), k_0 = k_d − max_onset_lag, gives y₀; for
         every onset sample k_a ≥ k_0 the jump is added to that run's state at k_a − 1. An impact
@@ -264,91 +283,8 @@ class ImpactIsolator:
         then refined on 9 positions between its two neighbours (the signature is not linear in
         x: near the hub, interpolating it trades position for impulse) and a parabola.
         """
-        whiten = self._whiten if V is None else np.linalg.inv(np.linalg.cholesky(np.asarray(V, float)))
-        hist = list(self._hist)
-        keys = [h[0] for h in hist]
+        keys = [h[0] for h in self._hist]
         if int(event_key) not in keys:
             return None
-        i_d = keys.index(int(event_key))
-        a0 = max(1, i_d - self.max_onset_lag)  # earliest onset: the first sample showing the jump
-        n = len(hist)
-        if a0 > i_d or n - a0 < 2:
-            return None
-        model, C = self.model, self.C
-        # nominal open-loop run x₀(j), j = a0 − 1 .. n − 1, with the torques that were applied
-        xs = [np.asarray(hist[a0 - 1][1].x, dtype=float)]
-        for j in range(a0, n):
-            xs.append(np.asarray(model.step(xs[-1][None, :], hist[j - 1][2]))[0])
-        y_meas = np.array([hist[j][1].innovation + hist[j][1].y_pred for j in range(a0, n)])
-        b = ((y_meas - np.array(xs[1:]) @ C.T) @ whiten.T).reshape(-1)  # whitened y − y₀, (4M,)
-
-        # onsets a = a0 .. : k_a − 1 is the last sample before the jump; up to k_d + 1, a jump at
-        # t_{k_d} itself (the limit of an impact late in the last interval)
-        onsets = list(range(a0, min(i_d + 1, n - 1) + 1))
-        Y = self._sensitivities(xs, hist, a0, len(onsets)) @ whiten.T  # (onsets, n_v, M, 4) whitened
-        vel = self._vel
-
-        mass: dict[int, np.ndarray] = {}  # M(x₀(a − 1)) per onset: the fine stage reuses them
-
-        def signatures(grid: list[tuple[int, float]], a: int) -> np.ndarray:
-            """Whitened G (H, 4M) of a unit impulse on ``grid`` with onset sample a (0 before it)."""
-            if a not in mass:
-                mass[a] = np.asarray(model.mass_matrix(xs[a - a0]), dtype=float)
-            E = self.unit_jumps(xs[a - a0], grid, mass[a])[:, vel]  # jumps at x₀(a − 1): rates only
-            return E @ Y[a - a0].reshape(len(vel), -1)
-
-        def fit(grid: list[tuple[int, float]], onsets: list[int], taus: list[tuple[int, float]]) -> tuple:
-            """Best (gain, h, gains of its τ, its signatures, p, τ) over hypotheses and (p, τ)."""
-            sigs = np.array([signatures(grid, a) for a in onsets])  # (P, H, 4M)
-            # G = (1 − τ) G_p + τ G_{p+1} is linear in τ: its G·b and ‖G‖² from those of the G_p
-            d = sigs @ b
-            nn = np.einsum("phi,phi->ph", sigs, sigs)
-            cross = np.zeros_like(nn)
-            cross[:-1] = np.einsum("phi,phi->ph", sigs[:-1], sigs[1:])
-            pi = np.array([p for p, _ in taus])
-            nx = np.minimum(pi + 1, len(onsets) - 1)
-            t = np.array([tau for _, tau in taus])[:, None]
-            dd = (1.0 - t) * d[pi] + t * d[nx]
-            gg = (1.0 - t) ** 2 * nn[pi] + 2.0 * t * (1.0 - t) * cross[pi] + t * t * nn[nx]
-            gain = dd * dd / np.maximum(gg, 1e-300)  # drop of ‖b − s G‖² at the best s, (T, H)
-            i, h = np.unravel_index(int(np.argmax(gain)), gain.shape)  # the first of equal ones
-            p, tau = taus[i]
-            Gm = sigs[p] if tau == 0.0 else (1.0 - tau) * sigs[p] + tau * sigs[p + 1]
-            return float(gain[i, h]), int(h), gain[i], Gm, p, tau
-
-        taus = [(0, 0.0)] + [(p, float(t)) for p in range(len(onsets) - 1) for t in np.linspace(0.1, 1.0, 10)]
-        grid = self.refine_grid
-        links = np.array([g[0] for g in grid])
-        g_h, h, gain, _, p, tau = fit(grid, onsets, taus)
-        link = grid[h][0]
-        other = float(gain[links != link].max())
-        same = [g for g in grid if g[0] == link]
-        j = same.index(grid[h])
-        lo = same[j - 1][1] if j > 0 else 0.5 * same[0][1]
-        hi = same[j + 1][1] if j + 1 < len(same) else same[j][1]
-        fine = [(link, float(x)) for x in np.linspace(lo, hi, 9)]
-        near = onsets[p : p + 2] if tau > 0.0 else [onsets[p]]
-        g_h, h, gain, Gm, _, _ = fit(fine, near, [(0, tau if tau > 0.0 else 0.0)])
-        x, G = fine[h][1], Gm[h]
-        if 0 < h < len(fine) - 1:  # parabola through the neighbours' costs
-            gl, gc, gr = gain[h - 1], gain[h], gain[h + 1]
-            den = gl - 2.0 * gc + gr
-            if den < 0.0:
-                t = float(np.clip(0.5 * (gl - gr) / den, -0.5, 0.5))
-                nb = h + 1 if t > 0 else h - 1
-                x = x + abs(t) * (fine[nb][1] - x)
-                G = (1.0 - abs(t)) * G + abs(t) * Gm[nb]
-        s = float(G @ b / max(float(G @ G), 1e-300))
-        # the impact at t_{onsets[p] − 1} + τ Δt: v̂ of sample onsets[p] first holds it (τ > 0)
-        onset_idx = onsets[p] if tau > 0.0 else onsets[p] - 1
-        return Isolation(
-            link=link,
-            position=float(x),
-            impulse=s,
-            onset=hist[onset_idx][0],
-            llr=g_h,
-            llr_other_link=other,
-            refined=True,
-            window=n - 1 - i_d,
-            onset_fraction=tau if tau > 0.0 else 1.0,
-        )
+        r = self.start_refinement(event_key, len(keys) - 1 - keys.index(int(event_key)))
+        return None if r is None else r.finish(self._whitening(V))

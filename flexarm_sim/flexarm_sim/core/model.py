@@ -177,6 +177,7 @@ class FlexArmModel:
         self._fk = _UNSET  # compiled path: (rk4, rhs, packed constants) or None, set on first use
         self._ntag = (0,) * N  # N as a tuple length: a compile-time constant of the kernels
         self._f0 = np.zeros((1, 2))  # f = None on the compiled path
+        self._jacobian_rows: dict[tuple, tuple[NDArray, NDArray]] = {}  # contact_jacobians' memo
 
     # ------------------------------------------------------------------ constants
     def _build_constants(self) -> None:
@@ -694,26 +695,42 @@ class FlexArmModel:
     def contact_jacobians(self, v: ArrayLike, points: Sequence[tuple[int, float]]) -> NDArray:
         """``contact_jacobian`` of one state v (n_state,) at many points [(link, x m), ...]: (H, n_q).
 
-        The same rows as H calls of ``contact_jacobian`` (test_core_model.py), with the mode shapes
-        of all points in one evaluation per link (the isolator's hypothesis grids).
+        The same rows as H calls of ``contact_jacobian`` (test_core_model.py). The rows' parts that
+        do not depend on the state (the mode shapes at the points, x) are kept per list of points
+        (the isolator's hypothesis grids come back every sample of a refinement).
         """
+        key = tuple(points)
+        static = self._jacobian_rows.get(key)
+        if static is None:
+            static = self._static_jacobian_rows(points)
+            if len(self._jacobian_rows) >= 64:  # a bounded memo: the grids in use are few
+                self._jacobian_rows.clear()
+            self._jacobian_rows[key] = static
+        J0, two = static
         v = np.asarray(v, dtype=float).reshape(self.n_state)
         N = self.n_modes
-        links = np.array([p[0] for p in points])
-        pos = np.array([float(p[1]) for p in points])
+        xT = self._base_t(np.ascontiguousarray(v[:, None]))[:, 0]
+        J = J0.copy()
+        # link 2: [cos(th2 - th1) phi1(l1), phi2(x), L1 c + U1 s, x] (``_jacobian_t``)
+        J[two, :N] = self._e1 * xT[_C]
+        J[two, 2 * N] = self.L1 * xT[_C] + xT[_U1] * xT[_S]
+        return J
+
+    def _static_jacobian_rows(self, points: Sequence[tuple[int, float]]) -> tuple[NDArray, NDArray]:
+        """Rows of ``contact_jacobians`` without the state's terms, and the mask of the link-2 points."""
         for link, x in points:
             self._check_point(link, x)
-        xT = self._base_t(np.ascontiguousarray(v[:, None]))[:, 0]
+        links = np.array([p[0] for p in points])
+        pos = np.array([float(p[1]) for p in points])
+        N = self.n_modes
         J = np.zeros((len(points), self.n_q))
         one, two = links == 1, links == 2
-        # link 1: [phi1(x), 0, x, 0]; link 2: [cos(th2 - th1) phi1(l1), phi2(x), L1 c + U1 s, x]
-        J[one, :N] = self.modes[0].phi(np.minimum(pos[one], self.params.link_length1))
+        J[one, :N] = self.modes[0].phi(np.minimum(pos[one], self.params.link_length1))  # [phi1(x), 0, x, 0]
         J[one, 2 * N] = pos[one]
-        J[two, :N] = self._e1 * xT[_C]
         J[two, N : 2 * N] = self.modes[1].phi(np.minimum(pos[two], self.params.link_length2))
-        J[two, 2 * N] = self.L1 * xT[_C] + xT[_U1] * xT[_S]
         J[two, 2 * N + 1] = pos[two]
-        return J
+        J.setflags(write=False)
+        return J, two
 
     def apply_impulse(self, v: ArrayLike, link: int, x: float, s0: float) -> NDArray:
         """State just after a transverse impulse s0 (N s) at x (m) on link (eqs. 1-2, 5).
