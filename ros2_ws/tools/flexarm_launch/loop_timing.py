@@ -115,9 +115,10 @@ def _figures(lat_us: np.ndarray, late_us: np.ndarray) -> dict[str, float]:
     if lat_us.size == 0:
         nan = float("nan")
         return {"latency_p50_us": nan, "latency_p99_us": nan, "latency_max_us": nan, "wake_late_p99_us": nan}
+    p50, p99 = np.percentile(lat_us, (50, 99))  # one sort (a window's figures are taken in the loop)
     return {
-        "latency_p50_us": float(np.percentile(lat_us, 50)),
-        "latency_p99_us": float(np.percentile(lat_us, 99)),
+        "latency_p50_us": float(p50),
+        "latency_p99_us": float(p99),
         "latency_max_us": float(lat_us.max()),
         "wake_late_p99_us": float(np.percentile(late_us, 99)) if late_us.size else 0.0,
     }

@@ -462,4 +462,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # Everything is finished when main returns (the bag closed, the writers acknowledged, rclpy
+    # shut down); the container waits for this exit, and the interpreter's own teardown would add
+    # to every run's end (as for the container): skip it.
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
