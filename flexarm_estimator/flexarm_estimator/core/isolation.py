@@ -12,8 +12,10 @@ innovations carry the signature
     e_1 = Φ_{k_a} g_h,   G_h(1) = C e_1,
     e_{m+1} = Φ_{k_a+m} (I − K(k_a+m) C) e_m,   G_h(m+1) = C e_{m+1},
 
-(Φ = ∂F/∂v of the RK4 step, by a finite difference through ``model.step``,
-batched over all hypotheses). With the innovations ν(k_a+m) and P_yy of eq. (29):
+(Φ = ∂F/∂v of the RK4 step at the filter's v̂ of the sample, a forward difference along
+each state axis: one batched ``model.step`` of n + 1 states per sample, shared by every
+hypothesis and onset; the recursion is linear in e, so this equals the difference along each
+hypothesis's own jump to first order, test_isolation.py). With the innovations ν(k_a+m) and P_yy of eq. (29):
 d_h = Σ G_hᵀ P_yy⁻¹ ν, c_h = Σ G_hᵀ P_yy⁻¹ G_h, ŝ_h = d_h / c_h and the
 log-likelihood ratio l_h = d_h² / c_h (χ²₁ without an impact). The hypothesis and
 the onset k_a (searched over the last few samples) with the largest l_h win.
@@ -26,9 +28,12 @@ re-opens its covariance at the event (``event_covariance``), so its innovations 
 carrying the impact after a sample or two: the GLR above cannot use more samples. The
 refinement is an output-error fit instead, independent of the filter's gain: from the
 estimate v̂(k_a−1 | k_a−1) just before the onset, the model is run open loop with the
-torques that were applied, once as is and once per hypothesis with the jump s·g_h,
+torques that were applied, once as is and once per rate axis with a small jump (the
+sensitivity of the run; a hypothesis's signature is its jump g_h times it),
 
-    y₀(k_a+m) = C F^m(v̂(k_a−1)),   G_h(m) = ∂/∂s C F^m(v̂(k_a−1) + s g_h)  (finite difference),
+    y₀(k_a+m) = C F^m(v̂(k_a−1)),   G_h(m) = ∂/∂s C F^m(v̂(k_a−1) + s g_h),
+
+(``refinement.py`` runs these as the window's samples arrive; ``refine`` at once, the same numbers)
 
 and s is fitted to the measured y(k_a..k_a+M) by least squares weighted with V^{-1/2}
 (V: the filter's observation covariance, truncation allowance of the strain channels
