@@ -216,6 +216,7 @@ class ImpactIsolator:
         # the jumps hardly change over a few samples: one set at the latest onset serves all onsets
         E0 = self.unit_jumps(hist[-2][1].x)
         best: tuple | None = None
+        weights: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # P_yy⁻¹, P_yy⁻¹ ν per sample (lags share)
         for lag in range(self.max_onset_lag + 1):
             a = len(hist) - 2 - lag
             if a < 0:
@@ -225,9 +226,12 @@ class ImpactIsolator:
             d = np.zeros(len(self.grid))
             c = np.zeros(len(self.grid))
             for m, (_, res, _) in enumerate(recs[1:]):
-                Si = np.linalg.inv(res.S)
-                d += G[m] @ (Si @ res.innovation)
-                c += np.einsum("hi,ij,hj->h", G[m], Si, G[m])
+                if id(res) not in weights:
+                    Si = np.linalg.inv(res.S)
+                    weights[id(res)] = (Si, Si @ res.innovation)
+                Si, w = weights[id(res)]
+                d += G[m] @ w
+                c += ((G[m] @ Si) * G[m]).sum(axis=1)
             llr = d * d / np.maximum(c, 1e-300)
             h = int(np.argmax(llr))
             if best is None or llr[h] > best[0]:
