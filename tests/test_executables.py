@@ -103,7 +103,7 @@ def test_executable_starts_and_exits_0_on_sigint_and_sigterm(
 
     The third is a launcher's child when the launcher is SIGKILLed: the kernel's parent-death
     SIGINT, and another while the first is handled (measured: tracebacks, and an abort in a C++
-    destructor, until SIGINT stopped raising KeyboardInterrupt; ros_common.init_with_stop_handlers).
+    destructor, until SIGINT stopped raising KeyboardInterrupt; node_process.init_with_stop_handlers).
     """
     import uuid
 

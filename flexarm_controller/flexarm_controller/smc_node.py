@@ -37,6 +37,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from flexarm_sim.node_process import run_node
 from flexarm_sim.ros_common import (
     BASE_FRAME,
     DATA_QOS,
@@ -49,7 +50,6 @@ from flexarm_sim.ros_common import (
     dt_to_ns,
     finite_vector,
     ns_to_stamp,
-    run_node,
     stamp_to_ns,
 )
 from geometry_msgs.msg import Point, PointStamped

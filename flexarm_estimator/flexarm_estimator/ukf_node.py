@@ -29,6 +29,7 @@ import sys
 from typing import Any
 
 import numpy as np
+from flexarm_sim.node_process import run_node
 from flexarm_sim.ros_common import (
     BASE_FRAME,
     DATA_QOS,
@@ -42,7 +43,6 @@ from flexarm_sim.ros_common import (
     dt_to_ns,
     finite_vector,
     ns_to_stamp,
-    run_node,
     stamp_to_ns,
 )
 from sensor_msgs.msg import JointState

@@ -80,6 +80,7 @@ from flexarm_msgs.srv import InjectCollision
 from flexarm_sim.core.params import ArmParams, ParameterError
 from flexarm_sim.hardware import DriverError, OutOfRange, Sample
 from flexarm_sim.hardware.sim_driver import SimDriver
+from flexarm_sim.node_process import run_node
 from flexarm_sim.plant_config import (  # the node's parameter API (re-exported for its users)
     _ARM_KEYS_SET_ELSEWHERE,
     ARM_PREFIX,
@@ -107,7 +108,6 @@ from flexarm_sim.ros_common import (
     Throttle,
     data_publisher,
     finite_vector,
-    run_node,
     stamp_to_ns,
 )
 from flexarm_sim.scheduler import CommandCounters, LockstepScheduler, RealtimeScheduler, SchedulerHooks

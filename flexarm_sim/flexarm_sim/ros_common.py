@@ -11,11 +11,8 @@ from __future__ import annotations
 
 import array
 import math
-import os
-import signal
-import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -25,6 +22,7 @@ from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from flexarm_sim import exit_codes
+from flexarm_sim.node_process import STOP_SIGNALLED
 
 #: History depth of the keep-last data profiles: 1 s of samples at 1 kHz.
 DATA_DEPTH = 1000
@@ -64,11 +62,6 @@ REACTIVE_QOS = QoSProfile(
 
 #: How long a :class:`DataPublisher` waits, before it is destroyed, for its samples to be acknowledged.
 ACK_WAIT_S = 10.0
-#: Set once SIGINT or SIGTERM stops this process: its publishers then go without waiting for
-#: acknowledgements (:meth:`DataPublisher.destroy`). rclpy shuts its context down from a signal
-#: thread of its own, so the main thread can reach ``destroy`` while the context is still valid,
-#: and readers in processes that the same signal ends (a launcher's children) never acknowledge.
-STOP_SIGNALLED = threading.Event()
 #: A :class:`DataPublisher` held back by a reader warns after this many seconds, then every
 #: FLOW_LOG_PERIOD_S.
 FLOW_WARN_AFTER_S = 1.0
@@ -343,19 +336,6 @@ def polled_callback_group() -> Any:
     return PolledGroup()
 
 
-def make_executor(kind: str = "events") -> Any:
-    """Return an rclpy executor: ``"events"`` (EventsExecutor, lowest latency) or ``"single"``."""
-    if kind == "events":
-        from rclpy.experimental import EventsExecutor
-
-        return EventsExecutor()
-    if kind == "single":
-        from rclpy.executors import SingleThreadedExecutor
-
-        return SingleThreadedExecutor()
-    raise ValueError(f"executor: unknown kind {kind!r} (use 'events' or 'single')")
-
-
 class FlexarmNode(Node):
     """Base of the plant, ukf and smc nodes: what ``run_nodes`` relies on, declared once.
 
@@ -452,152 +432,3 @@ def parameter_descriptor(param: Any, read_only: bool = True) -> Any:
         lo, hi = f["integer_range"]
         d.integer_range = [IntegerRange(from_value=lo, to_value=hi, step=0)]
     return d
-
-
-def spin_until_done(executor: Any, nodes: Sequence[Any], poll_s: float = 0.1) -> None:
-    """Spin ``executor`` until rclpy shuts down, a stop signal arrives or a node sets ``node.done = True``.
-
-    ``EventsExecutor.spin()`` does not return when the context shuts down (rclpy
-    9.1.2), so we loop on ``spin_once`` with a timeout; a node ends the process
-    (e.g. the plant after its duration) by setting ``done``.
-    """
-    while running() and not any(getattr(n, "done", False) for n in nodes):
-        executor.spin_once(timeout_sec=poll_s)
-
-
-def _spin_profiled(executor: Any, nodes: Sequence[Any]) -> None:
-    """``spin_until_done``; under cProfile when ``FLEXARM_PROFILE_DIR`` is set (a diagnostic).
-
-    The profile goes to ``$FLEXARM_PROFILE_DIR/<node names>.<pid>.pstats`` and the
-    process CPU time (user, system, s) and wall time of the spin to a ``.cpu`` file next
-    to it; ``FLEXARM_PROFILE=cpu`` writes only the ``.cpu`` file (no cProfile overhead).
-    """
-    out = os.environ.get("FLEXARM_PROFILE_DIR")
-    if not out:
-        spin_until_done(executor, nodes)
-        return
-    import cProfile
-
-    name = "+".join(n.get_name() for n in nodes) + f".{os.getpid()}"
-    t0 = os.times()
-    prof = None if os.environ.get("FLEXARM_PROFILE") == "cpu" else cProfile.Profile()
-    try:
-        if prof is None:
-            spin_until_done(executor, nodes)
-        else:
-            prof.runcall(spin_until_done, executor, nodes)
-    finally:
-        t1 = os.times()
-        os.makedirs(out, exist_ok=True)
-        if prof is not None:
-            prof.dump_stats(os.path.join(out, name + ".pstats"))
-        with open(os.path.join(out, name + ".cpu"), "w", encoding="utf-8") as fh:
-            fh.write(f"{t1.user - t0.user:.3f} {t1.system - t0.system:.3f} {t1.elapsed - t0.elapsed:.3f}\n")
-
-
-def run_nodes(
-    node_factories: Sequence[Callable[[], Any]], args: Sequence[str] | None = None, executor: str = "events"
-) -> int:
-    """Init rclpy, build the nodes, spin them on one executor until SIGINT/SIGTERM or a node is done.
-
-    Returns the process exit code: the largest ``node.exit_code`` (0 on a clean stop).
-    Used by every node's ``main`` (one factory) and by the launcher's ``--compose`` (several).
-    """
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-
-    init_with_stop_handlers(args)
-    nodes: list[Any] = []
-    ex = None
-    try:
-        for factory in node_factories:
-            try:
-                nodes.append(factory())
-            except Exception:
-                if rclpy.ok():
-                    raise
-                return 0  # SIGINT/SIGTERM arrived while the node was being built: a clean stop
-        ex = make_executor(executor)
-        for n in nodes:
-            ex.add_node(n)
-        _spin_profiled(ex, nodes)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        STOP_SIGNALLED.set()
-    finally:
-        close_nodes(nodes, ex)
-    return max([int(getattr(n, "exit_code", 0) or 0) for n in nodes] or [0])
-
-
-def close_nodes(nodes: Sequence[Any], executor: Any = None) -> None:
-    """The end of a process: ``close()`` every node, shut the executor down, destroy the nodes, rclpy."""
-    import rclpy
-
-    for n in nodes:
-        close = getattr(n, "close", None)
-        if callable(close):
-            close()
-    if executor is not None:
-        executor.shutdown()
-    for n in nodes:
-        n.destroy_node()
-    rclpy.try_shutdown()
-    if _STOP_HANDLERS and threading.current_thread() is threading.main_thread():
-        # Nothing is left to stop. The interpreter's finalization (0.3-0.7 s here: numba, the
-        # DDS libraries) resets Python-handled signals to SIG_DFL, and a second SIGINT then killed
-        # the process (exit -2 after a clean stop); ignored ones stay ignored.
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, signal.SIG_IGN)
-
-
-def init_with_stop_handlers(args: Sequence[str] | None = None) -> None:
-    """``rclpy.init(args)`` with SIGINT and SIGTERM handled here, the same way: they set a flag.
-
-    Either signal sets :data:`STOP_SIGNALLED`, and nothing else happens in the handler: the spin
-    loop (``spin_until_done``, the loop container) sees it within one poll (0.1 s) and the process
-    closes its nodes (``close_nodes``: no acknowledgement waits) and shuts rclpy down, between
-    callbacks. A publisher held back by a reader drops its sample once the flag is set.
-
-    rclpy's own handler (``SignalHandlerOptions.NO``: not installed) chains to Python's, whose
-    ``KeyboardInterrupt`` lands wherever the main thread is, and a process can get SIGINT twice.
-    Measured with a launcher killed by SIGKILL (its children get their parent-death SIGINT): every
-    child saw a second ``KeyboardInterrupt`` while it handled the first, in the middle of destroying
-    its nodes; the plant aborted in a C++ destructor (``terminate called after throwing
-    pybind11::error_already_set``), the others ended with tracebacks. Shutting rclpy down from the
-    handler instead (as SIGTERM did) runs in the middle of a callback: its next publish failed
-    ("destruction was requested"), and one held-back publisher never returned.
-    """
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-
-    rclpy.init(args=list(args) if args is not None else None, signal_handler_options=SignalHandlerOptions.NO)
-    _install_stop_handlers()
-
-
-#: True once :func:`init_with_stop_handlers` installed the handlers (``close_nodes`` then ignores
-#: the signals: the process is ending).
-_STOP_HANDLERS: list[bool] = []
-
-
-def _install_stop_handlers() -> None:
-    if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, _set_stop)
-        _STOP_HANDLERS[:] = [True]
-
-
-def _set_stop(*_: Any) -> None:
-    STOP_SIGNALLED.set()
-
-
-def running() -> bool:
-    """True while rclpy is up and no stop signal arrived (what the spin loops test)."""
-    import rclpy
-
-    return rclpy.ok() and not STOP_SIGNALLED.is_set()
-
-
-def run_node(
-    node_factory: Callable[[], Any], args: Sequence[str] | None = None, executor: str = "events"
-) -> int:
-    """Run one node in its own process (see ``run_nodes``); return the exit code."""
-    return run_nodes([node_factory], args=args, executor=executor)

@@ -17,7 +17,7 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
-from flexarm_sim.ros_common import run_nodes
+from flexarm_sim.node_process import run_nodes
 
 from flexarm_sim import exit_codes
 

@@ -340,13 +340,14 @@ def main(argv: list[str] | None = None) -> int:
         except (ValueError, ImportError, OSError, TypeError, AttributeError) as exc:
             print(f"flexarm container: {exc}", file=sys.stderr)
             return exit_codes.BAD_PARAMETER
-    from flexarm_sim.ros_common import STOP_SIGNALLED, init_with_stop_handlers, running
+    from flexarm_sim.node_process import STOP_SIGNALLED, init_with_stop_handlers, running
 
     init_with_stop_handlers(["flexarm_container", *argv[cut:]])  # SIGINT, SIGTERM: running() false
     from flexarm_controller.smc_node import SmcNode
     from flexarm_estimator.ukf_node import UkfNode
+    from flexarm_sim.node_process import close_nodes, make_executor
     from flexarm_sim.plant_node import PlantNode
-    from flexarm_sim.ros_common import TOPICS, close_nodes, data_publisher, make_executor
+    from flexarm_sim.ros_common import TOPICS, data_publisher
 
     from flexarm_msgs.msg import LoopStatus
 

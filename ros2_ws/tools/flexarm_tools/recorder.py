@@ -540,7 +540,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if cfg.out.exists() and (not cfg.out.is_dir() or any(cfg.out.iterdir())):
         print(f"flexarm record: {cfg.out} exists and is not empty", file=sys.stderr)
         return 2
-    from flexarm_sim.ros_common import run_node
+    from flexarm_sim.node_process import run_node
 
     return run_node(lambda: make_recorder_node(cfg), args=["flexarm_recorder", *ros_args], executor="single")
 
