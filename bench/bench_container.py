@@ -25,6 +25,7 @@ import os
 import re
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -70,11 +71,31 @@ def _spread(runs: list[dict[str, float]], key: str, fmt: str = ".2f") -> str:
     return f"{_median(xs):{fmt}} (runs {min(xs):{fmt}}-{max(xs):{fmt}})"
 
 
+def speed_probe() -> float:
+    """Time in ms of a fixed pure-Python loop (best of 5): how fast this machine runs Python now.
+
+    The container's loop is Python, so its figures follow this VM's speed, which changes from
+    hour to hour; printed before and after the runs so that runs of different hours compare.
+    """
+    best = float("inf")
+    for _ in range(5):
+        t0 = time.perf_counter()
+        acc = 0
+        for i in range(200_000):
+            acc += i * i % 7
+        best = min(best, time.perf_counter() - t0)
+    return 1e3 * best
+
+
 def main() -> int:
     """Print the figures (median of RUNS runs per mode, with the range)."""
     from flexarm_launch.loop_timing import bare_thread_floor
 
-    print(f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}, {RUNS} runs per mode")
+    probe = speed_probe()
+    print(
+        f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}, {RUNS} runs per mode; "
+        f"speed probe {probe:.1f} ms (a fixed Python loop: lower is faster)"
+    )
     with tempfile.TemporaryDirectory() as tmp:
         locks = [launch([], Path(tmp) / f"lockstep{i}") for i in range(RUNS)]
         print(
@@ -105,7 +126,10 @@ def main() -> int:
         f"late, {_spread(floors, 'on_time_pct')} % of periods it would have served in time "
         f"(with each run's median latency, {_spread(rts, 'p50', '.0f')} us)"
     )
+    probe_end = speed_probe()
+    print(f"{'speed probe after the runs':34s} {probe_end:.1f} ms")
     emit(
+        speed_probe_ms=_median([probe, probe_end]),
         realtime_container_on_time_pct=_median([r["on_time"] for r in rts]),
         realtime_container_latency_us_p99=_median([r["p99"] for r in rts]),
         bare_thread_late_pct=_median([f["late_pct"] for f in floors]),
