@@ -123,7 +123,6 @@ class CollisionEstimator:
         self.reopen_factor = float(reopen_factor)
         self.reopened_samples = 0
         self.isolator = isolator
-        self._refine: list[int] | None = None  # [event key, samples still to come] of a pending refine
         self.max_gap = int(max_gap)
         self.deadline_us = 1e6 * float(ukf.model.dt if deadline_s is None else deadline_s)
         self.samples_processed = 0
@@ -143,7 +142,6 @@ class CollisionEstimator:
         self.ukf.V = self._V_nominal.copy()
         self.monitor.reset()
         self._episode = self._latched = False
-        self._refine = None
         if self.isolator is not None:
             self.isolator.reset()
 
@@ -181,19 +179,14 @@ class CollisionEstimator:
         if self.isolator is not None:
             if restarted or len(sample.torques) != 1:
                 self.isolator.reset()  # the signature recursion needs consecutive samples
-                self._refine = None
             else:
                 self.isolator.set_torque(sample.torques[0])
-            self.isolator.record(sample.t_ns, result)
-            if self._refine is not None:  # the isolator's record advanced the refinement's runs
-                self._refine[1] -= 1
-                if self._refine[1] <= 0:
-                    refined = self.isolator.finish_refinement(self.ukf.V)
-                    self._refine = None
+            self.isolator.record(sample.t_ns, result)  # a pending refinement's runs take this sample
+            if self.isolator.refinement_complete:  # its window (isolation_window samples) is in
+                refined = self.isolator.finish_refinement(self.ukf.V)
             if mon.event:
                 iso = self.isolator.isolate()
                 if self.isolator.window > 0:
-                    self._refine = [sample.t_ns, self.isolator.window]
                     self.isolator.begin_refinement(sample.t_ns)
         sel = mon.selected
         if mon.event:

@@ -267,6 +267,11 @@ class ImpactIsolator:
         """Refine the event at ``event_key`` over the next ``window`` samples (``record`` feeds it)."""
         self._pending = self.start_refinement(event_key, self.window)
 
+    @property
+    def refinement_complete(self) -> bool:
+        """A refinement is pending and its window is recorded: ``finish_refinement`` fits it."""
+        return self._pending is not None and self._pending.complete
+
     def finish_refinement(self, V: np.ndarray | None = None) -> Isolation | None:
         """The fit of the pending refinement, once its window is recorded (else None); it is then dropped."""
         r, self._pending = self._pending, None
