@@ -1,10 +1,11 @@
 # Copyright 2026 flexarm developers
 # SPDX-License-Identifier: Apache-2.0
-"""Shared ROS glue of the flexarm nodes: QoS, topic names, stamps, clean shutdown.
+"""Shared ROS glue of the flexarm nodes: QoS, topic names, stamps, the node base class.
 
 This is adapter code (it imports rclpy); the algorithms live in the ``core``
 packages. Every node of the graph uses these helpers so the topic contract of
-``docs/design.md`` is spelled in one place.
+``docs/design.md`` is spelled in one place. A node process's start, spin loop and end
+(SIGINT / SIGTERM) are in ``node_process.py``.
 """
 
 from __future__ import annotations
