@@ -709,28 +709,24 @@ class FlexArmModel:
         J0, two = static
         v = np.asarray(v, dtype=float).reshape(self.n_state)
         N = self.n_modes
-        xT = self._base_t(np.ascontiguousarray(v[:, None]))[:, 0]
+        # the state's terms are the same for every link-2 point (``_jacobian_t``: cos(th2 - th1)
+        # phi1(l1) and L1 c + U1 s); link 1 has none
+        state = self._jacobian_t(self._base_t(np.ascontiguousarray(v[:, None])), 2, self.L2)[:, 0]
         J = J0.copy()
-        # link 2: [cos(th2 - th1) phi1(l1), phi2(x), L1 c + U1 s, x] (``_jacobian_t``)
-        J[two, :N] = self._e1 * xT[_C]
-        J[two, 2 * N] = self.L1 * xT[_C] + xT[_U1] * xT[_S]
+        J[two, :N] = state[:N]
+        J[two, 2 * N] = state[2 * N]
         return J
 
     def _static_jacobian_rows(self, points: Sequence[tuple[int, float]]) -> tuple[NDArray, NDArray]:
-        """Rows of ``contact_jacobians`` without the state's terms, and the mask of the link-2 points."""
+        """Rows of ``contact_jacobians`` (``_jacobian_t`` per point; the state's terms are set per call)."""
+        xT = self._base_t(np.zeros((self.n_state, 1)))
+        rows = []
         for link, x in points:
             self._check_point(link, x)
-        links = np.array([p[0] for p in points])
-        pos = np.array([float(p[1]) for p in points])
-        N = self.n_modes
-        J = np.zeros((len(points), self.n_q))
-        one, two = links == 1, links == 2
-        J[one, :N] = self.modes[0].phi(np.minimum(pos[one], self.params.link_length1))  # [phi1(x), 0, x, 0]
-        J[one, 2 * N] = pos[one]
-        J[two, N : 2 * N] = self.modes[1].phi(np.minimum(pos[two], self.params.link_length2))
-        J[two, 2 * N + 1] = pos[two]
+            rows.append(self._jacobian_t(xT, link, float(x))[:, 0])
+        J = np.array(rows).reshape(len(points), self.n_q)
         J.setflags(write=False)
-        return J, two
+        return J, np.array([p[0] == 2 for p in points], dtype=bool)
 
     def apply_impulse(self, v: ArrayLike, link: int, x: float, s0: float) -> NDArray:
         """State just after a transverse impulse s0 (N s) at x (m) on link (eqs. 1-2, 5).
