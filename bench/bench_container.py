@@ -11,7 +11,8 @@ prints, from the launcher's summary (its ``loop:`` line is the container's own f
 - realtime: the share of periods whose torque was written within the period, the read -> write
   latency p99, the wake-up lateness p99;
 - the floor, in the same run, right after the realtime run: a bare thread on the container's
-  schedule (``loop_timing.bare_thread_floor``) that does nothing, its share of wake-ups more than
+  schedule (``loop_timing.bare_thread_floor``, on the same CPU alone and waiting the same way as
+  the container's loop) that does nothing, its share of wake-ups more than
   0.5 ms late, and its share of periods in which it would have served its sample in time (woken
   early enough for the container's median read -> write latency to end inside the period).
 
@@ -90,6 +91,9 @@ def speed_probe() -> float:
 def main() -> int:
     """Print the figures (median of RUNS runs per mode, with the range)."""
     from flexarm_launch.loop_timing import bare_thread_floor
+    from flexarm_sim.realtime import plan_loop_cpu
+
+    placement = plan_loop_cpu("auto")  # what `flexarm launch --container --mode realtime` plans
 
     probe = speed_probe()
     print(
@@ -113,7 +117,9 @@ def main() -> int:
             rt = launch(["--mode", "realtime"], Path(tmp) / f"realtime{i}")
             work = int(rt["p50"] * 1e3) if rt["p50"] == rt["p50"] else 0
             rts.append(rt)
-            floors.append(bare_thread_floor(1_000_000, 3000, work_ns=work))
+            # the floor as the container's loop: the same CPU alone, the same waiting, no SCHED_FIFO
+            # where the container had none (prepare_loop_thread decides both the same way)
+            floors.append(bare_thread_floor(1_000_000, 3000, work_ns=work, priority=50, placement=placement))
     print(
         f"{'realtime, container, recorded':34s} {_spread(rts, 'on_time')} % of periods written in time, "
         f"read->write p99 {_spread(rts, 'p99', '.0f')} us, wake-up lateness p99 "
@@ -121,6 +127,7 @@ def main() -> int:
         f"(target >= 99 %, p99 <= 500 us; within 1 point of the floor where the floor is < 99 %)"
     )
     print(f"{'':34s} {rts[-1]['line']}")
+    print(f"{'':34s} floor's loop thread: {floors[-1]['setup']}")
     print(
         f"{'floor: bare thread, same schedule':34s} {_spread(floors, 'late_pct')} % of wake-ups > 0.5 ms "
         f"late, {_spread(floors, 'on_time_pct')} % of periods it would have served in time "

@@ -382,3 +382,56 @@ def test_a_driver_loaded_by_name_runs_in_the_container(tmp_path: Path) -> None:
         timeout=60,
     )
     assert bad.returncode == 2 and "not a HardwareInterface subclass" in bad.stderr
+
+
+def _affinity(tid: int) -> set[int]:
+    try:
+        return set(os.sched_getaffinity(tid))
+    except OSError:  # the thread ended meanwhile
+        return set()
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="a CPU alone needs two CPUs or more")
+def test_a_realtime_container_has_its_loop_cpu_alone(started: Any, tmp_path: Path) -> None:
+    """Realtime: the loop thread alone on the last CPU, every other thread of the run off it.
+
+    The container's other threads, its telemetry process and the launcher; the run ends normally.
+    """
+    cpu = max(os.sched_getaffinity(0))
+    bag = tmp_path / "bag"
+    log = tmp_path / "rt.log"
+    args = [str(SCEN), "--set", "duration=3.0", "--container", "--mode", "realtime", "--record", str(bag)]
+    p = started(args, 115, log)
+    kids = _recording(p, bag)  # the loop runs (it pins itself before its first cycle)
+    container = next(k for k in kids if "flexarm_launch.container" in Path(f"/proc/{k}/cmdline").read_text())
+    seen: dict[str, set[int]] = {}
+    for pid in [p.pid, *kids]:
+        for tid in (int(t) for t in os.listdir(f"/proc/{pid}/task")):
+            if pid == container and tid == container:
+                seen["loop"] = _affinity(tid)  # the container's main thread runs the loop
+            else:
+                seen.setdefault("others", set()).update(_affinity(tid))
+    p.wait(timeout=120)
+    text = log.read_text(errors="replace")
+    assert p.returncode == 0, text
+    assert seen["loop"] == {cpu}, seen
+    assert cpu not in seen["others"] and seen["others"], seen  # launcher, telemetry, DDS threads
+    line = next(ln for ln in text.splitlines() if ln.startswith("loop: "))
+    assert "loop: realtime, 3001 cycles" in line and "% on time" in line
+    assert line.endswith(f"loop CPU {cpu} alone; waits busily; telemetry waiting at most 0 KiB"), line
+    own = (tmp_path / "bag.logs" / "container.log").read_text(errors="replace")
+    assert f"loop thread alone on CPU {cpu}" in own, own
+    assert _bag_complete(bag)["/flexarm/loop_status"] >= 30
+
+
+def test_a_bad_loop_cpu_is_refused_before_anything_starts(tmp_path: Path) -> None:
+    bad = os.cpu_count() + 3
+    for argv in (
+        [str(FLEXARM), "launch", str(SCEN), "--container", "--mode", "realtime", "--loop-cpu", str(bad)],
+        ["-m", "flexarm_launch.container", "--loop-cpu", "fast"],
+    ):
+        res = subprocess.run(
+            [sys.executable, *argv], env=_env(115), capture_output=True, text=True, timeout=60
+        )
+        assert res.returncode == 2, res.stdout + res.stderr
+        assert "--loop_cpu" in res.stderr, res.stderr

@@ -6,13 +6,33 @@ Used by the plant's realtime scheduler (``scheduler.RealtimeScheduler``) and the
 (``flexarm_launch.container``): SCHED_FIFO at a priority and a 1 ns timer slack for the calling
 thread, normal scheduling where the OS refuses (no CAP_SYS_NICE, an rtprio limit of 0); never an
 error, and the caller logs which it got.
+
+A CPU of the loop's own (:func:`plan_loop_cpu`, :func:`pin_loop_thread`, :func:`move_process`):
+the loop thread alone on one CPU, every other thread of the run (its process's, the telemetry
+process's, the launcher's) on the others, and the loop waiting for its deadline busily instead of
+sleeping. Measured on this 2-core VM (realtime container, recorded): a cycle that follows a sleep
+runs about 2x slower than one that follows a busy wait (the vCPU halts while the thread sleeps and
+comes back cold: 700-830 us against 400-550 us per cycle), and periods written in time went from
+56-80 % to 96-99 %. A thread that never sleeps must not be SCHED_FIFO where the kernel limits
+real-time threads (``/proc/sys/kernel/sched_rt_runtime_us`` 950000 of 1000000 by default): it is
+throttled for the remaining 50 ms of every second, which showed as 50 ms stalls about once a
+second; :func:`rt_runtime_limited` says whether that limit is set.
 """
 
 from __future__ import annotations
 
 import os
+import threading
+from dataclasses import dataclass
 
-__all__ = ["realtime_scheduling"]
+__all__ = [
+    "LoopCpu",
+    "move_process",
+    "pin_loop_thread",
+    "plan_loop_cpu",
+    "realtime_scheduling",
+    "rt_runtime_limited",
+]
 
 #: PR_SET_TIMERSLACK of prctl(2): the kernel may defer a sleeping thread's wake-up by this
 #: much (default 50 µs) to batch timers; 1 ns asks for no slack.
@@ -46,3 +66,102 @@ def realtime_scheduling(priority: int) -> tuple[bool, str]:
     else:
         notes.append("normal scheduling")
     return granted, ", ".join(notes)
+
+
+@dataclass(frozen=True)
+class LoopCpu:
+    """Where the loop thread runs: ``cpu`` alone (None: wherever the OS puts it), the rest on ``others``."""
+
+    cpu: int | None
+    others: frozenset[int]
+
+    @property
+    def pinned(self) -> bool:
+        """The loop has a CPU of its own (and may wait for its deadlines busily)."""
+        return self.cpu is not None
+
+
+def plan_loop_cpu(request: str | int = "auto", allowed: set[int] | None = None) -> LoopCpu:
+    """The loop's CPU for ``request``: ``auto``, ``none`` or a CPU number.
+
+    ``auto``: the last of ``allowed`` if there are two or more, else none; a number must be in
+    ``allowed``, with another beside it (ValueError otherwise, naming ``loop_cpu``).
+    ``allowed``: the CPUs this process may run on (default: ``os.sched_getaffinity(0)``).
+    """
+    cpus = set(allowed) if allowed is not None else _allowed_cpus()
+    text = str(request).strip().lower()
+    if text in ("none", "off", "-1"):
+        return LoopCpu(None, frozenset(cpus))
+    if text == "auto":
+        if len(cpus) < 2:  # one CPU: the loop cannot have it alone (the telemetry needs it too)
+            return LoopCpu(None, frozenset(cpus))
+        cpu = max(cpus)
+    else:
+        try:
+            cpu = int(text)
+        except ValueError:
+            raise ValueError(f"loop_cpu: {request!r} is not auto, none or a CPU number") from None
+        if cpu not in cpus:
+            raise ValueError(f"loop_cpu: CPU {cpu} is not one this process may use ({sorted(cpus)})")
+        if len(cpus) < 2:
+            raise ValueError(f"loop_cpu: CPU {cpu} is the only one: nothing would be left for the rest")
+    return LoopCpu(cpu, frozenset(cpus - {cpu}))
+
+
+def _allowed_cpus() -> set[int]:
+    try:
+        return set(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # not Linux
+        return set(range(os.cpu_count() or 1))
+
+
+def move_process(pid: int, cpus: frozenset[int] | set[int], skip: set[int] = frozenset()) -> int:
+    """Set the CPU affinity of every thread of process ``pid`` (but ``skip``) to ``cpus``.
+
+    Returns how many threads were moved; threads that end meanwhile, or a process that is gone,
+    are not an error (0). Linux only (``/proc``); elsewhere 0.
+    """
+    moved = 0
+    try:
+        tids = [int(t) for t in os.listdir(f"/proc/{int(pid)}/task")]
+    except OSError:
+        return 0
+    for tid in tids:
+        if tid in skip:
+            continue
+        try:
+            os.sched_setaffinity(tid, cpus)
+            moved += 1
+        except OSError:  # the thread ended (ESRCH), or the CPUs are not permitted
+            pass
+    return moved
+
+
+def pin_loop_thread(placement: LoopCpu) -> str:
+    """Pin the calling thread to ``placement.cpu`` and move this process's other threads off it.
+
+    Returns a line for the log; never raises (an OS that refuses leaves the loop where it was).
+    Threads created later inherit their creator's CPUs: call this once everything is set up.
+    """
+    if not placement.pinned:
+        return "loop thread not pinned"
+    try:
+        me = threading.get_native_id()  # its /proc/self/task entry
+        others = move_process(os.getpid(), placement.others, skip={me})
+        os.sched_setaffinity(0, {placement.cpu})
+    except (AttributeError, OSError) as exc:
+        return f"loop thread not pinned ({exc.__class__.__name__}: {exc})"
+    return f"loop thread alone on CPU {placement.cpu}, {others} other threads on {sorted(placement.others)}"
+
+
+def rt_runtime_limited() -> bool:
+    """True where the kernel throttles real-time threads (``sched_rt_runtime_us`` is not -1).
+
+    A SCHED_FIFO thread that never sleeps is then stopped for the rest of every period once it
+    has used its share (by default 50 ms of every second).
+    """
+    try:
+        with open("/proc/sys/kernel/sched_rt_runtime_us", encoding="ascii") as f:
+            return int(f.read().strip()) != -1
+    except (OSError, ValueError):  # not Linux: assume the limit (the safe choice)
+        return True

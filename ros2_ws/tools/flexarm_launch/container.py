@@ -29,9 +29,14 @@ without waiting (services, the nodes' timers), so no lock is needed anywhere. Ti
 
 * ``lockstep`` (the plant's ``mode``): cycles back to back, as fast as the chain runs;
 * ``realtime``: cycle k starts at T0 + k·dt of the wall clock (absolute deadlines); its write is
-  on time when it comes before T0 + (k+1)·dt. SCHED_FIFO at ``--priority`` (default: the plant's
-  ``realtime_priority``) and 1 ns timer slack where the OS permits, normal scheduling otherwise
-  (logged).
+  on time when it comes before T0 + (k+1)·dt. Where there are two CPUs or more, the loop thread
+  has one alone (``--loop-cpu``, default the last; its process's other threads and the telemetry
+  process on the rest) and waits for each deadline busily: a sleeping vCPU came back cold here,
+  each cycle ~2x slower, and periods in time rose from 56-80 % to 96-99 %. SCHED_FIFO at
+  ``--priority`` (default: the plant's ``realtime_priority``) and 1 ns timer slack where the OS
+  permits, normal scheduling otherwise, and always normal for a busy loop where the kernel
+  throttles real-time threads (it would stop it 50 ms in every second). All logged
+  (``loop_timing.prepare_loop_thread``).
 
 Per cycle the read -> write latency, wake-up lateness and deadline overruns are measured,
 published every ``--status-period`` samples on ``loop_status`` (``flexarm_msgs/LoopStatus``)
@@ -50,8 +55,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from flexarm_sim.realtime import move_process, plan_loop_cpu
 
-from flexarm_launch.loop_timing import LoopStats, Schedule, realtime_scheduling
+from flexarm_launch.loop_timing import LoopStats, Schedule, prepare_loop_thread
 from flexarm_sim import exit_codes
 
 #: Cycles between two runs of the executor (services, timers): one costs ~150-250 µs here, as much
@@ -98,12 +104,12 @@ class LoopContainer:
         status_pub: Any,
         hardware: str,
         status_period: int = 100,
-        spin_ns: int = 0,
         link: Any = None,
     ):
         from flexarm_msgs.msg import LoopStatus
 
-        self.spin_ns = int(spin_ns)  # realtime: the last part of each wait spent spinning (Schedule)
+        self.spin_ns = 0  # realtime: the last part of each wait spent busily (Schedule; prepare_loop_thread)
+        self.placement = ""  # realtime: where the loop thread runs and how it waits (the summary)
         self.plant, self.ukf, self.smc = plant, ukf, smc
         self.driver = plant.driver
         self.mode = plant.cfg.mode
@@ -254,6 +260,7 @@ class LoopContainer:
             f"missing commands {self.missing_commands}; driver late {c.late_writes}, "
             f"missed {c.missed_writes}, skipped {c.skipped_samples}; "
             f"SCHED_FIFO {'yes' if self.realtime_scheduling else 'no'}"
+            + (f"; {self.placement}" if self.placement else "")
             + (
                 f"; telemetry waiting at most {self.link.max_backlog_bytes / 1024:.0f} KiB"
                 if getattr(self.link, "realtime", False)  # what the pipe could not take at once
@@ -289,8 +296,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--spin-us",
         type=int,
-        default=0,
-        help="realtime: wait the last N us before a deadline busily (0: sleep)",
+        default=None,
+        help="realtime: wait the last N us before a deadline busily (0: sleep; default: the whole "
+        "period with a CPU of its own, else 0)",
+    )
+    p.add_argument(
+        "--loop-cpu",
+        default="auto",
+        help="realtime: the loop thread's CPU, alone (every other thread moved off it): auto (the "
+        "last one, where there are two or more), none, or a number",
     )
     p.add_argument(
         "--telemetry",
@@ -314,6 +328,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--record-status-file", type=Path, default=None, help="--record: final counts (JSON)")
     a = p.parse_args(argv[:cut])
+    try:
+        placement = plan_loop_cpu(a.loop_cpu)
+    except ValueError as exc:
+        print(f"flexarm container: --{exc}", file=sys.stderr)
+        return exit_codes.BAD_PARAMETER
     if a.record is not None and a.record.exists() and (not a.record.is_dir() or any(a.record.iterdir())):
         print(f"flexarm container: --record {a.record} exists and is not empty", file=sys.stderr)
         return exit_codes.BAD_PARAMETER
@@ -380,9 +399,7 @@ def main(argv: list[str] | None = None) -> int:
             LoopContainer.detach(n)
         status_pub = data_publisher(plant, LoopStatus, TOPICS["loop_status"], plant.cfg.mode)
         link, status_pub = start_telemetry(a.telemetry, nodes, plant, status_pub, argv[cut:], record)
-        loop = LoopContainer(
-            plant, ukf, smc, status_pub, a.hardware, a.status_period, spin_ns=a.spin_us * 1000, link=link
-        )
+        loop = LoopContainer(plant, ukf, smc, status_pub, a.hardware, a.status_period, link=link)
         ex = make_executor("events")
         for n in nodes:
             ex.add_node(n)
@@ -395,8 +412,15 @@ def main(argv: list[str] | None = None) -> int:
             return plant.exit_code
         if plant.cfg.mode == "realtime":
             prio = plant.cfg.realtime_priority if a.priority is None else a.priority
-            loop.realtime_scheduling, note = realtime_scheduling(prio)
-            log.info(f"loop thread: {note}")
+            if placement.pinned and getattr(link, "proc", None) is not None:  # the telemetry process
+                move_process(link.proc.pid, placement.others)
+            spin = None if a.spin_us is None else a.spin_us * 1000
+            setup = prepare_loop_thread(placement, prio, loop.dt_ns, spin)
+            loop.realtime_scheduling, loop.spin_ns = setup.fifo, setup.spin_ns
+            loop.placement = (
+                f"loop CPU {placement.cpu} alone" if placement.pinned else "loop CPU shared"
+            ) + ("; waits busily" if setup.spin_ns >= loop.dt_ns else "; sleeps")
+            log.info(setup.note)
         from flexarm_launch.telemetry import TelemetryError
 
         try:

@@ -52,6 +52,7 @@ from typing import Any
 
 import yaml
 from flexarm_sim.plant_config import EXIT_OUT_OF_RANGE
+from flexarm_sim.realtime import move_process, plan_loop_cpu
 
 from flexarm_launch.graph_monitor import GraphMonitor, Progress, graph_needs
 from flexarm_launch.preflight import PreflightError, check_parameters
@@ -251,6 +252,13 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
     except ScenarioError as exc:
         print(f"flexarm launch: invalid scenario: {exc}", file=sys.stderr)
         return exit_codes.BAD_PARAMETER
+    loop_cpu = None  # the realtime container's loop: a CPU alone (the launcher keeps off it too)
+    if args.container and sc["mode"] == "realtime":
+        try:
+            loop_cpu = plan_loop_cpu(args.loop_cpu)
+        except ValueError as exc:
+            print(f"flexarm launch: --{exc}", file=sys.stderr)
+            return exit_codes.BAD_PARAMETER
     record_dir = Path(args.record) if args.record else None
     min_subs = 1 + (1 if record_dir else 0)
     params = node_parameters(sc, autostart=False, min_subscribers=min_subs)
@@ -325,7 +333,11 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
                     if in_process
                     else []
                 )
+                if loop_cpu is not None:
+                    rec += ["--loop-cpu", str(loop_cpu.cpu) if loop_cpu.pinned else "none"]
                 group.start("container", [sys.executable, "-m", "flexarm_launch.container", *rec, *ros_args])
+                if loop_cpu is not None and loop_cpu.pinned:
+                    move_process(os.getpid(), loop_cpu.others)  # the launcher's threads, and those to come
             elif args.compose:
                 nodes = ["plant", "ukf", "smc"] if sim else ["ukf", "smc"]
                 group.start(
@@ -591,6 +603,11 @@ def add_parser(sub: Any) -> None:
         "--container",
         action="store_true",
         help="the loop container: read -> ukf -> smc -> write in one thread, topics after the write",
+    )
+    p.add_argument(
+        "--loop-cpu",
+        default="auto",
+        help="--container, realtime: the loop thread's CPU, alone (auto: the last of two or more; none; N)",
     )
     p.add_argument(
         "--no-sim",

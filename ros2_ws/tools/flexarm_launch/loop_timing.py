@@ -11,18 +11,35 @@
   in the same benchmark: what this machine's timer allows at all (``bench/bench_container.py``).
 * :func:`realtime_scheduling`: SCHED_FIFO and a 1 µs timer slack for the loop thread where the
   OS permits, silently normal scheduling where it does not (the caller logs which).
+* :func:`prepare_loop_thread`: all of it for the calling thread: its CPU (alone, where there are
+  two or more: ``flexarm_sim.realtime.plan_loop_cpu``), how it waits (busily on a CPU of its own,
+  sleeping otherwise) and its scheduling; the container's loop and the floor use the same.
 """
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from flexarm_sim.realtime import realtime_scheduling
+from flexarm_sim.realtime import (
+    LoopCpu,
+    move_process,
+    pin_loop_thread,
+    realtime_scheduling,
+    rt_runtime_limited,
+)
 
-__all__ = ["LoopStats", "Schedule", "bare_thread_floor", "realtime_scheduling"]
+__all__ = [
+    "LoopSetup",
+    "LoopStats",
+    "Schedule",
+    "bare_thread_floor",
+    "prepare_loop_thread",
+    "realtime_scheduling",
+]
 
 
 class Schedule:
@@ -124,20 +141,68 @@ def _figures(lat_us: np.ndarray, late_us: np.ndarray) -> dict[str, float]:
     }
 
 
-def bare_thread_floor(dt_ns: int, samples: int, work_ns: int = 0, priority: int = 0) -> dict[str, float]:
+@dataclass(frozen=True)
+class LoopSetup:
+    """What :func:`prepare_loop_thread` got: SCHED_FIFO or not, the busy part of each wait, a log line."""
+
+    fifo: bool
+    spin_ns: int
+    note: str
+
+
+def prepare_loop_thread(
+    placement: LoopCpu, priority: int, dt_ns: int, spin_ns: int | None = None
+) -> LoopSetup:
+    """CPU, waiting and scheduling of the calling thread, a realtime loop of period ``dt_ns``.
+
+    * ``placement.pinned``: the thread alone on its CPU (this process's other threads moved off);
+      it waits the whole period busily (``spin_ns`` None), since a CPU that halts in a sleep comes
+      back cold (a cycle ~2x slower here). Where the kernel throttles real-time threads
+      (:func:`~flexarm_sim.realtime.rt_runtime_limited`), a thread that never sleeps keeps normal
+      scheduling: SCHED_FIFO would stop it 50 ms in every second.
+    * not pinned: it sleeps to each deadline (``spin_ns`` None: 0) at SCHED_FIFO ``priority``.
+
+    ``spin_ns`` given: the last that many ns of each wait are busy, whatever the placement.
+    """
+    notes = [pin_loop_thread(placement)]
+    spin = (int(dt_ns) if placement.pinned else 0) if spin_ns is None else max(0, int(spin_ns))
+    if spin >= dt_ns and priority > 0 and rt_runtime_limited():
+        notes.append(
+            f"SCHED_FIFO {priority} not asked for: the loop waits busily and never sleeps, and the "
+            "kernel throttles real-time threads (sched_rt_runtime_us)"
+        )
+        priority = 0
+    fifo, note = realtime_scheduling(priority)
+    notes.append(note)
+    if spin >= dt_ns:
+        notes.append("waits busily")
+    else:
+        notes.append(f"sleeps, the last {spin // 1000} us busily" if spin else "sleeps")
+    return LoopSetup(fifo, spin, "; ".join(notes))
+
+
+def bare_thread_floor(
+    dt_ns: int,
+    samples: int,
+    work_ns: int = 0,
+    priority: int = 0,
+    placement: LoopCpu | None = None,
+    spin_ns: int | None = None,
+) -> dict[str, float]:
     """A thread on the container's schedule that does nothing: how late this machine wakes it.
 
     Runs ``samples`` periods of ``dt_ns`` in a new thread (as the container's loop, with the
-    same :func:`realtime_scheduling`) and returns the share of wake-ups more than 0.5 ms late
-    (``late_pct``) and the share of periods in which it would have served its sample in time
-    (``on_time_pct``: woken early enough that ``work_ns``, e.g. the container's median
-    read -> write latency, still ends inside the period).
+    same :func:`prepare_loop_thread`: ``placement``, ``priority``, ``spin_ns``) and returns the
+    share of wake-ups more than 0.5 ms late (``late_pct``) and the share of periods in which it
+    would have served its sample in time (``on_time_pct``: woken early enough that ``work_ns``,
+    e.g. the container's median read -> write latency, still ends inside the period).
     """
     out: dict[str, float] = {}
 
     def run() -> None:
-        realtime_scheduling(priority)
-        sched = Schedule(dt_ns)
+        setup = prepare_loop_thread(placement or LoopCpu(None, frozenset()), priority, dt_ns, spin_ns)
+        out["setup"] = setup.note  # type: ignore[assignment]
+        sched = Schedule(dt_ns, spin_ns=setup.spin_ns)
         lates = np.empty(samples, dtype=np.int64)
         for k in range(samples):
             lates[k] = sched.sleep_until(sched.due(k))
@@ -145,7 +210,17 @@ def bare_thread_floor(dt_ns: int, samples: int, work_ns: int = 0, priority: int 
         out["on_time_pct"] = 100.0 * float(np.mean(lates + int(work_ns) < int(dt_ns)))
         out["wake_late_p99_us"] = float(np.percentile(lates, 99)) * 1e-3
 
+    before = _affinity()
     t = threading.Thread(target=run, name="bare-floor")
     t.start()
     t.join()
+    if placement is not None and placement.pinned and before:  # the process's threads back where they were
+        move_process(os.getpid(), before)
     return out
+
+
+def _affinity() -> set[int]:
+    try:
+        return set(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # not Linux
+        return set()

@@ -72,3 +72,49 @@ def test_spinning_the_last_part_of_a_wait_never_wakes_early() -> None:
     lates = [sch.sleep_until(sch.due(k)) for k in range(1, 30)]
     assert min(lates) >= 0
     assert time.monotonic_ns() >= sch.due(29)
+
+
+def test_a_pinned_loop_waits_busily_and_keeps_off_fifo_where_the_kernel_throttles() -> None:
+    import os
+    import threading
+
+    from flexarm_launch.loop_timing import prepare_loop_thread
+    from flexarm_sim.realtime import LoopCpu, move_process, plan_loop_cpu, rt_runtime_limited
+
+    before = set(os.sched_getaffinity(0))
+    out: dict = {}
+
+    def loop(placement: LoopCpu, spin: int | None, key: str) -> None:
+        out[key] = prepare_loop_thread(placement, 10, 1_000_000, spin)
+
+    runs = [
+        (LoopCpu(None, frozenset(before)), None, "free"),
+        (LoopCpu(None, frozenset(before)), 200_000, "part"),
+    ]
+    pinned = plan_loop_cpu("auto")
+    if pinned.pinned:
+        runs.append((pinned, None, "pinned"))
+    for placement, spin, key in runs:
+        t = threading.Thread(target=loop, args=(placement, spin, key))
+        t.start()
+        t.join()
+    move_process(os.getpid(), before)
+    assert out["free"].spin_ns == 0 and "sleeps" in out["free"].note and "not pinned" in out["free"].note
+    assert out["part"].spin_ns == 200_000 and "the last 200 us busily" in out["part"].note
+    if pinned.pinned:
+        got = out["pinned"]
+        assert got.spin_ns == 1_000_000 and "waits busily" in got.note
+        assert f"alone on CPU {pinned.cpu}" in got.note
+        if rt_runtime_limited():  # a thread that never sleeps: SCHED_FIFO would be stopped 50 ms/s
+            assert got.fifo is False and "not asked for" in got.note
+
+
+def test_the_floor_puts_the_process_threads_back() -> None:
+    import os
+
+    from flexarm_sim.realtime import plan_loop_cpu
+
+    before = set(os.sched_getaffinity(0))
+    f = bare_thread_floor(1_000_000, 30, placement=plan_loop_cpu("auto"))
+    assert os.sched_getaffinity(0) == before
+    assert 0.0 <= f["on_time_pct"] <= 100.0 and "setup" in f
