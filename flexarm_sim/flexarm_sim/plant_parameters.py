@@ -155,7 +155,8 @@ PLANT_PARAMETERS: tuple[Param, ...] = (
         50,
         "realtime: SCHED_FIFO priority of the loop thread (50: the one ros2_control's controller "
         "manager uses; the loop sleeps between periods); 0: normal scheduling (falls back to it "
-        "where the OS refuses, and says so in the log)",
+        "where the OS refuses, and says so in the log). The loop container with a CPU of its own "
+        "(--loop-cpu) waits busily at normal scheduling instead",
         ge=0,
         le=99,
     ),

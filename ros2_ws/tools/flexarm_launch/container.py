@@ -34,8 +34,8 @@ without waiting (services, the nodes' timers), so no lock is needed anywhere. Ti
   process on the rest) and waits for each deadline busily: a sleeping vCPU came back cold here,
   each cycle ~2x slower, and periods in time rose from 56-80 % to 96-99 %. SCHED_FIFO at
   ``--priority`` (default: the plant's ``realtime_priority``) and 1 ns timer slack where the OS
-  permits, normal scheduling otherwise, and always normal for a busy loop where the kernel
-  throttles real-time threads (it would stop it 50 ms in every second). All logged
+  permits, normal scheduling otherwise, and always normal for a busy loop (the kernel throttles
+  real-time threads: SCHED_FIFO stopped it 50 ms in every second). All logged
   (``loop_timing.prepare_loop_thread``).
 
 Per cycle the read -> write latency, wake-up lateness and deadline overruns are measured,

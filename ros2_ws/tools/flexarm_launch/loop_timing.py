@@ -157,20 +157,24 @@ def prepare_loop_thread(
 
     * ``placement.pinned``: the thread alone on its CPU (this process's other threads moved off);
       it waits the whole period busily (``spin_ns`` None), since a CPU that halts in a sleep comes
-      back cold (a cycle ~2x slower here). Where the kernel throttles real-time threads
-      (:func:`~flexarm_sim.realtime.rt_runtime_limited`), a thread that never sleeps keeps normal
-      scheduling: SCHED_FIFO would stop it 50 ms in every second.
+      back cold (a cycle ~2x slower here). A thread that never sleeps keeps normal scheduling
+      (alone on its CPU it needs no priority): SCHED_FIFO would be stopped 50 ms in every second
+      where the kernel throttles real-time threads
+      (:func:`~flexarm_sim.realtime.rt_runtime_limited`), and would starve that CPU's kernel
+      threads where it does not.
     * not pinned: it sleeps to each deadline (``spin_ns`` None: 0) at SCHED_FIFO ``priority``.
 
     ``spin_ns`` given: the last that many ns of each wait are busy, whatever the placement.
     """
     notes = [pin_loop_thread(placement)]
     spin = (int(dt_ns) if placement.pinned else 0) if spin_ns is None else max(0, int(spin_ns))
-    if spin >= dt_ns and priority > 0 and rt_runtime_limited():
-        notes.append(
-            f"SCHED_FIFO {priority} not asked for: the loop waits busily and never sleeps, and the "
-            "kernel throttles real-time threads (sched_rt_runtime_us)"
+    if spin >= dt_ns and priority > 0:  # never sleeps: no SCHED_FIFO (it has its CPU alone anyway)
+        why = (
+            "the kernel throttles real-time threads (sched_rt_runtime_us)"
+            if rt_runtime_limited()
+            else "it would starve its CPU's kernel threads"
         )
+        notes.append(f"SCHED_FIFO {priority} not asked for: the loop waits busily, never sleeps, and {why}")
         priority = 0
     fifo, note = realtime_scheduling(priority)
     notes.append(note)

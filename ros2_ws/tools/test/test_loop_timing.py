@@ -105,8 +105,9 @@ def test_a_pinned_loop_waits_busily_and_keeps_off_fifo_where_the_kernel_throttle
         got = out["pinned"]
         assert got.spin_ns == 1_000_000 and "waits busily" in got.note
         assert f"alone on CPU {pinned.cpu}" in got.note
-        if rt_runtime_limited():  # a thread that never sleeps: SCHED_FIFO would be stopped 50 ms/s
-            assert got.fifo is False and "not asked for" in got.note
+        # a thread that never sleeps: no SCHED_FIFO (stopped 50 ms/s where the kernel throttles)
+        assert got.fifo is False and "SCHED_FIFO 10 not asked for" in got.note
+        assert ("sched_rt_runtime_us" in got.note) == rt_runtime_limited()
 
 
 def test_the_floor_puts_the_process_threads_back() -> None:
