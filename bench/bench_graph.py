@@ -9,6 +9,8 @@ Prints, for the 3 s paper_collision scenario recorded to a bag:
 - realtime mode: the share of samples whose torque command arrived before the
   next sample (1 - missing / intervals, from the plant's counters in the last
   ground_truth message);
+- the separate run's CPU time per sample of each process (plant, ukf, smc, recorder) and the
+  bound that sets on the wall time per sample (their sum over the cores);
 - the floor of any lockstep loop across three processes on this machine: a ring of
   empty callbacks (``ring_floor.py``), and the same with 50 us of work per node
   (about what plant, ukf and smc compute per sample); and the wake-up lateness of a bare
@@ -36,9 +38,11 @@ def emit(**figures: float) -> None:
     print("BENCH_JSON " + json.dumps(figures), flush=True)
 
 
-def run(extra: list[str], bag: Path, ok: tuple[int, ...] = (0,)) -> tuple[float, str]:
+def run(
+    extra: list[str], bag: Path, ok: tuple[int, ...] = (0,), env_extra: dict[str, str] | None = None
+) -> tuple[float, str]:
     """Run one launch; return its real-time factor and output (exit codes ``ok`` accepted)."""
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID="45")
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID="45", **(env_extra or {}))
     res = subprocess.run(
         [sys.executable, str(FLEXARM), "launch", str(SCEN), "--record", str(bag), *extra],
         env=env,
@@ -66,6 +70,30 @@ def last_counters(bag: Path) -> tuple[int, int, int]:
     return n, int(last.late_commands), int(last.missing_commands)
 
 
+def cpu_bound(cpu_dir: Path, samples: int) -> None:
+    """Print each process's CPU time per sample of the separate run and the bound it sets.
+
+    However well the processes overlap, a sample cannot take less wall time than their CPU
+    time per sample summed, divided by the cores: that is the lower bound printed, against the
+    issue's target (1.5x the ring floor).
+    """
+    per: dict[str, float] = {}
+    for f in sorted(cpu_dir.glob("*.cpu")):
+        user, system, _wall = (float(x) for x in f.read_text().split())
+        per[f.name.split(".")[0].removeprefix("flexarm_")] = 1e6 * (user + system) / samples
+    if not per:
+        print(f"{'':32s} (no CPU times were written)")
+        return
+    cores = os.cpu_count() or 1
+    total = sum(per.values())
+    parts = ", ".join(f"{k} {v:.0f}" for k, v in per.items())
+    print(
+        f"{'':32s} CPU per sample (us): {parts}; sum {total:.0f} us / {cores} cores = at least "
+        f"{total / cores:.0f} us per sample, whatever the overlap"
+    )
+    emit(lockstep_separate_cpu_us_per_sample=total, lockstep_separate_cpu_bound_us=total / cores)
+
+
 def main() -> int:
     """Print the figures."""
     sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -86,8 +114,12 @@ def main() -> int:
     )
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
+        cpu_dir = tmp / "cpu"
         for label, extra in (("lockstep, separate processes", []), ("lockstep, --compose", ["--compose"])):
-            rtf, _ = run(extra, tmp / label.replace(" ", "_").replace(",", ""))
+            # the separate run also writes each process's CPU time of its spin (FLEXARM_PROFILE=cpu:
+            # os.times around it, no profiler), for the bound below
+            env_extra = {} if extra else {"FLEXARM_PROFILE_DIR": str(cpu_dir), "FLEXARM_PROFILE": "cpu"}
+            rtf, _ = run(extra, tmp / label.replace(" ", "_").replace(",", ""), env_extra=env_extra)
             print(f"{label:32s} real-time factor {rtf:.2f}  (target >= 1 for separate processes)")
             emit(**{"lockstep_separate_rtf" if not extra else "lockstep_compose_rtf": rtf})
             if not extra:  # per sample against the ring floor (issue #13: within 1.5x of it)
@@ -97,6 +129,7 @@ def main() -> int:
                     lockstep_separate_us_per_sample=per_sample,
                     lockstep_separate_vs_ring_floor=per_sample / floor,
                 )
+                cpu_bound(cpu_dir, samples=3001)  # paper_collision: 3 s at 1 kHz, k = 0..3000
         bag = tmp / "realtime"
         # the separate graph does not close the loop in real time here: the plant holds stale
         # torques, the arm is thrown and the range check may stop the run (exit 4); the figure

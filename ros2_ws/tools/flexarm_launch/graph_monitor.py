@@ -215,34 +215,37 @@ def _never_called(_msg: Any) -> None:
     raise AssertionError("polled subscription callback called")
 
 
-def graph_needs(record: bool, sim: bool, container: bool = False) -> dict[str, tuple[int, int]]:
-    """Publisher/subscriber counts that must be matched before time starts.
+def graph_needs(sim: bool, container: bool = False) -> dict[str, tuple[int, int]]:
+    """Publisher/subscriber counts that must be matched before time starts (the recorder's aside).
+
+    The recorder's readers are not counted here: the launcher takes them from the recorder's own
+    status file (``recording.recorder_unmatched``: each subscription's matched publishers), which
+    says what this process's view of the graph can only infer. Counting them here too once held a
+    run at the gate for 30 s: this process had not discovered the recorder's reader of
+    ``reference`` although the recorder had matched its writer (``tests/test_contact_graph.py``).
 
     ``container``: ukf and smc take their inputs from the loop, not from topics: the readers
-    are the recorder's and the launcher's only (and ``loop_status`` has its publisher).
+    are the launcher's only (and ``loop_status`` has its publisher).
     """
-    r = 1 if record else 0
     if container:
-        needs = {t: (1, r) for t in ("strain", "potentiometer", "state_estimate", "torque_command")}
-        needs.update(
-            {t: (1, r) for t in ("collision_isolation", "reference", "controller_status", "ground_truth")}
-        )
+        loop_topics = ("strain", "potentiometer", "state_estimate", "torque_command", "ground_truth")
+        needs = {t: (1, 0) for t in (*loop_topics, "collision_isolation", "reference", "controller_status")}
         # the launcher follows loop_status, not /clock (3 kHz of deliveries cost it half a core)
-        needs.update({"collision": (1, 1 + r), "/clock": (1, r), "loop_status": (1, 1 + r)})
+        needs.update({"collision": (1, 1), "/clock": (1, 0), "loop_status": (1, 1)})
         return needs
     needs = {
-        "strain": (1 if sim else 0, 1 + r),
-        "potentiometer": (1 if sim else 0, 1 + r),
-        "state_estimate": (1, 1 + r),
-        "torque_command": (1, (1 if sim else 0) + r),
-        "collision": (1, 2 + r),  # smc and the launcher itself
-        "collision_isolation": (1, r),
-        "reference": (1, r),
-        "controller_status": (1, r),
+        "strain": (1 if sim else 0, 1),
+        "potentiometer": (1 if sim else 0, 1),
+        "state_estimate": (1, 1),
+        "torque_command": (1, 1 if sim else 0),
+        "collision": (1, 2),  # smc and the launcher itself
+        "collision_isolation": (1, 0),
+        "reference": (1, 0),
+        "controller_status": (1, 0),
     }
     if sim:
-        needs["ground_truth"] = (1, r)
-        needs["/clock"] = (1, 1 + r)  # the launcher's progress subscription
+        needs["ground_truth"] = (1, 0)
+        needs["/clock"] = (1, 1)  # the launcher's progress subscription
     return needs
 
 

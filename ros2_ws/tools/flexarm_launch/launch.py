@@ -351,7 +351,7 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
             return exit_codes.BAD_PARAMETER
         mon = GraphMonitor(ns, "loop_status" if args.container else "/clock" if sim else "strain")
         # 1. wait until all pairs are matched (and the recorder has matched every publisher)
-        needs = graph_needs(record_dir is not None and not in_process, sim, container=args.container)
+        needs = graph_needs(sim, container=args.container)  # the recorder's readers: from its status
         rec_topics = [mon.topic(t) for t, (npub, _) in needs.items() if npub >= 1]
 
         def missing_now() -> list[str]:
