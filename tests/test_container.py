@@ -434,4 +434,4 @@ def test_a_bad_loop_cpu_is_refused_before_anything_starts(tmp_path: Path) -> Non
             [sys.executable, *argv], env=_env(115), capture_output=True, text=True, timeout=60
         )
         assert res.returncode == 2, res.stdout + res.stderr
-        assert "--loop_cpu" in res.stderr, res.stderr
+        assert "--loop-cpu" in res.stderr, res.stderr

@@ -81,11 +81,14 @@ class LoopCpu:
         return self.cpu is not None
 
 
-def plan_loop_cpu(request: str | int = "auto", allowed: set[int] | None = None) -> LoopCpu:
+def plan_loop_cpu(
+    request: str | int = "auto", allowed: set[int] | None = None, key: str = "loop_cpu"
+) -> LoopCpu:
     """The loop's CPU for ``request``: ``auto``, ``none`` or a CPU number.
 
     ``auto``: the last of ``allowed`` if there are two or more, else none; a number must be in
-    ``allowed``, with another beside it (ValueError otherwise, naming ``loop_cpu``).
+    ``allowed``, with another beside it (ValueError otherwise, naming ``key``: the setting as the
+    caller's user spells it).
     ``allowed``: the CPUs this process may run on (default: ``os.sched_getaffinity(0)``).
     """
     cpus = set(allowed) if allowed is not None else _allowed_cpus()
@@ -100,11 +103,11 @@ def plan_loop_cpu(request: str | int = "auto", allowed: set[int] | None = None) 
         try:
             cpu = int(text)
         except ValueError:
-            raise ValueError(f"loop_cpu: {request!r} is not auto, none or a CPU number") from None
+            raise ValueError(f"{key}: {request!r} is not auto, none or a CPU number") from None
         if cpu not in cpus:
-            raise ValueError(f"loop_cpu: CPU {cpu} is not one this process may use ({sorted(cpus)})")
+            raise ValueError(f"{key}: CPU {cpu} is not one this process may use ({sorted(cpus)})")
         if len(cpus) < 2:
-            raise ValueError(f"loop_cpu: CPU {cpu} is the only one: nothing would be left for the rest")
+            raise ValueError(f"{key}: CPU {cpu} is the only one: nothing would be left for the rest")
     return LoopCpu(cpu, frozenset(cpus - {cpu}))
 
 

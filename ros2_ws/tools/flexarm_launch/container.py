@@ -329,9 +329,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--record-status-file", type=Path, default=None, help="--record: final counts (JSON)")
     a = p.parse_args(argv[:cut])
     try:
-        placement = plan_loop_cpu(a.loop_cpu)
+        placement = plan_loop_cpu(a.loop_cpu, key="--loop-cpu")
     except ValueError as exc:
-        print(f"flexarm container: --{exc}", file=sys.stderr)
+        print(f"flexarm container: {exc}", file=sys.stderr)
         return exit_codes.BAD_PARAMETER
     if a.record is not None and a.record.exists() and (not a.record.is_dir() or any(a.record.iterdir())):
         print(f"flexarm container: --record {a.record} exists and is not empty", file=sys.stderr)

@@ -255,9 +255,9 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
     loop_cpu = None  # the realtime container's loop: a CPU alone (the launcher keeps off it too)
     if args.container and sc["mode"] == "realtime":
         try:
-            loop_cpu = plan_loop_cpu(args.loop_cpu)
+            loop_cpu = plan_loop_cpu(args.loop_cpu, key="--loop-cpu")
         except ValueError as exc:
-            print(f"flexarm launch: --{exc}", file=sys.stderr)
+            print(f"flexarm launch: {exc}", file=sys.stderr)
             return exit_codes.BAD_PARAMETER
     record_dir = Path(args.record) if args.record else None
     min_subs = 1 + (1 if record_dir else 0)
