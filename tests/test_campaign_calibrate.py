@@ -19,7 +19,7 @@ import pytest
 import yaml
 from flexarm_estimator.core.detectors import LatchedThreshold
 from flexarm_launch.campaign_calibrate import cluster_peaks, fit_tail, load_calibration
-from flexarm_launch.launch import node_parameters, resolve_scenario
+from flexarm_launch.node_params import node_parameters, resolve_scenario
 from flexarm_launch.scenario import ScenarioError, load
 from scipy.stats import chi2
 

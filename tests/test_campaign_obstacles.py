@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pytest
 from flexarm_launch.campaign_obstacles import Placement, place_obstacle
-from flexarm_launch.launch import resolve_scenario
+from flexarm_launch.node_params import resolve_scenario
 from flexarm_launch.runner import OfflineRun, build_graph, run_scenario
 from flexarm_launch.scenario import OBSTACLE_KEYS, Scenario, link_extents, load
 from flexarm_sim.core.contact import ContactModel, Obstacle

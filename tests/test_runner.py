@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from flexarm_launch.launch import resolve_scenario
+from flexarm_launch.node_params import resolve_scenario
 from flexarm_launch.runner import run_scenario
 from flexarm_launch.scenario import load
 from test_graph import SCEN, _domain, launch, read_bag, stamp_s

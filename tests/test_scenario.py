@@ -3,7 +3,7 @@
 """Scenario validation of ``flexarm launch`` (pure: no process is started)."""
 
 import pytest
-from flexarm_launch.launch import SCENARIO_DIR, node_parameters, resolve_scenario
+from flexarm_launch.node_params import SCENARIO_DIR, node_parameters, resolve_scenario
 from flexarm_launch.scenario import ScenarioError, apply_set, load, validate
 
 
@@ -44,7 +44,7 @@ def test_set_overrides_any_key():
 
 
 def test_switching_the_detector_never_inherits_the_other_threshold():
-    from flexarm_launch.launch import node_parameters
+    from flexarm_launch.node_params import node_parameters
 
     sc = load(resolve_scenario("paper_tracking"), ["detector.method=nis"])
     ukf = node_parameters(sc, autostart=True, min_subscribers=1)["ukf"]

@@ -8,7 +8,7 @@ motion, link ``link`` meets the post at ``position_m = fraction * L_i`` from its
 ``time_s``. Pure Python (no rclpy): the campaign calls it wherever it samples its runs.
 
 Reference path. The arm is taken on the controller's reference: the configuration the smc node
-builds from the scenario (``launch.node_parameters`` -> ``config.validate`` ->
+builds from the scenario (``node_params.node_parameters`` -> ``config.validate`` ->
 ``config.build_model``, ``controller.build_trajectory``), mapped to joint angles and rates by its
 ``TwoLinkKinematics`` (eqs. 37-40; theta1, theta2 absolute). Neither the trajectory nor the
 kinematics is re-implemented here. The beams are undeflected (v_eq of section 5.1 has u = 0).
@@ -118,7 +118,7 @@ def _reference(scenario: dict[str, Any]) -> _Reference:
     from flexarm_sim.core.params import load_params
     from flexarm_sim.plant_config import ARM_PREFIX, check_config
 
-    from flexarm_launch.launch import node_parameters
+    from flexarm_launch.node_params import node_parameters
     from flexarm_launch.scenario import validate
 
     sc = validate(copy.deepcopy(scenario), source="<placement>")

@@ -215,7 +215,7 @@ def validate_campaign(raw: Any) -> dict[str, Any]:
     dets = c["detectors"]
     if not (isinstance(dets, list) and dets and all(d in DETECTORS for d in dets)):
         raise CampaignError(f"detectors: must be a non-empty list of {', '.join(DETECTORS)}, got {dets!r}")
-    from flexarm_launch.launch import resolve_scenario
+    from flexarm_launch.node_params import resolve_scenario
 
     base = resolve_scenario(str(c["base"]))
     if not base.is_file():

@@ -3,7 +3,7 @@
 """Check every node's parameters before any process starts (``flexarm launch``, ``flexarm run``).
 
 The checks are the nodes' own, applied to the parameters the launcher would write to the
-parameter file (:func:`flexarm_launch.launch.node_parameters`):
+parameter file (:func:`flexarm_launch.node_params.node_parameters`):
 
 * plant: the declared names (the table ``flexarm_sim.plant_config.TABLE`` and
   ``arm.<ArmParams field>``, as the plant node refuses any other), ``check_config`` and the arm
@@ -153,7 +153,7 @@ def build_cores(sc: Any) -> tuple[Any, Any, Any, Any]:
     from flexarm_estimator.core import config as ecfg
     from flexarm_sim.plant_config import build_plant
 
-    from flexarm_launch.launch import node_parameters
+    from flexarm_launch.node_params import node_parameters
 
     params = node_parameters(sc, autostart=True, min_subscribers=1)
     checked = check_parameters(params)

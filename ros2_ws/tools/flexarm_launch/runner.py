@@ -2,7 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """``flexarm run``: the launched graph without middleware — one process, no DDS, no rclpy.
 
-The same scenario YAML, the same node parameters (``launch.node_parameters``, the nodes' own
+The same scenario YAML, the same node parameters (``node_params.node_parameters``, the nodes' own
 YAML defaults) and the same cores as ``flexarm launch`` in lockstep:
 
 * plant: ``flexarm_sim.plant_config.build_plant`` (what the plant node drives), range stop;
@@ -252,7 +252,7 @@ def run(args: argparse.Namespace) -> int:
     """``flexarm run``: print the launcher's summary of the offline run; exit 6 on a range stop."""
     from flexarm_tools.summary import summarize
 
-    from flexarm_launch.launch import resolve_scenario
+    from flexarm_launch.node_params import resolve_scenario
     from flexarm_launch.report_lines import summary_lines
     from flexarm_launch.scenario import ScenarioError, load
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 from flexarm_launch import preflight
-from flexarm_launch.launch import node_parameters
+from flexarm_launch.node_params import node_parameters
 from flexarm_launch.preflight import PreflightError, check_parameters
 from flexarm_launch.scenario import load
 
@@ -14,7 +14,7 @@ SCENARIO = "paper_collision"
 
 
 def _params(*sets: str) -> dict:
-    from flexarm_launch.launch import resolve_scenario
+    from flexarm_launch.node_params import resolve_scenario
 
     sc = load(resolve_scenario(SCENARIO), list(sets))
     return node_parameters(sc, autostart=False, min_subscribers=2), sc.data["parameters"]["recorder"]
