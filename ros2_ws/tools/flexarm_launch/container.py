@@ -414,12 +414,15 @@ def main(argv: list[str] | None = None) -> int:
             prio = plant.cfg.realtime_priority if a.priority is None else a.priority
             if placement.pinned and getattr(link, "proc", None) is not None:  # the telemetry process
                 move_process(link.proc.pid, placement.others)
-            spin = None if a.spin_us is None else a.spin_us * 1000
+            # a driver with a clock of its own paces the loop (its read waits): nothing to spin
+            paced = loop.driver.clock_ns() is not None
+            spin = 0 if paced else None if a.spin_us is None else a.spin_us * 1000
             setup = prepare_loop_thread(placement, prio, loop.dt_ns, spin)
             loop.realtime_scheduling, loop.spin_ns = setup.fifo, setup.spin_ns
-            loop.placement = (
-                f"loop CPU {placement.cpu} alone" if placement.pinned else "loop CPU shared"
-            ) + ("; waits busily" if setup.spin_ns >= loop.dt_ns else "; sleeps")
+            busy = setup.spin_ns >= loop.dt_ns
+            waits = "the driver paces" if paced else "waits busily" if busy else "sleeps"
+            loop.placement = f"loop CPU {placement.cpu} alone" if placement.pinned else "loop CPU shared"
+            loop.placement += f"; {waits}"
             log.info(setup.note)
         from flexarm_launch.telemetry import TelemetryError
 
