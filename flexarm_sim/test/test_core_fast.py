@@ -238,10 +238,23 @@ def test_environment_variable_disables_numba_and_fresh_process_hits_the_cache():
         ok = m.warmup()
         v = m.state(theta=(0.6, -0.72), dtheta=(1.0, 0.5))
         hits = sum(sys.modules["flexarm_sim.core._fast"].rk4_batch.stats.cache_hits.values()) if ok else -1
-        print(json.dumps([ok, hits, m.step(v, (0.1, 0.2)).tolist()]))
+        print(json.dumps([ok, hits, m.step(v, (0.1, 0.2)).tolist(), m.compiled_constants() is None]))
     """
-    ok, hits, off = json.loads(_run(code, **{model_mod.NO_NUMBA_ENV: "1"}))
-    assert ok is False and hits == -1
-    ok, hits, on = json.loads(_run(code))  # this process already compiled N = 2 (cache on disk)
-    assert ok is True and hits >= 1
+    ok, hits, off, no_constants = json.loads(_run(code, **{model_mod.NO_NUMBA_ENV: "1"}))
+    assert ok is False and hits == -1 and no_constants  # nothing for a compiled caller either
+    ok, hits, on, no_constants = json.loads(_run(code))  # this process already compiled N = 2 (cache on disk)
+    assert ok is True and hits >= 1 and not no_constants
     assert rel(np.array(on), np.array(off)) <= TOL
+
+
+def test_compiled_constants_drive_the_kernel_as_step_does(model):
+    """What a compiled caller (the compiled UKF) gets runs the same equations as ``step``."""
+    from flexarm_sim.core import _fast
+
+    P, ntag = model.compiled_constants()
+    V = random_states(model, 5, seed=3)
+    F = np.random.default_rng(4).normal(0.0, 0.5, (5, 2))
+    out = np.empty_like(V)
+    _fast.rk4_batch(V, F, P, ntag, model.dt, 1, out)
+    assert rel(out, model.step(V, F)) <= TOL
+    assert len(ntag) == model.n_modes

@@ -50,11 +50,7 @@ def model_kernel(model: Any) -> tuple[NDArray[np.float64], tuple] | None:
         return None
     if type(model).step is not FlexArmModel.step:  # a subclass with its own step
         return None
-    try:  # flexarm_sim's compiled-path internals (model.py): packed constants and N tag
-        fk = model._fk if isinstance(model._fk, tuple) else model._init_fast()
-        return None if fk is None else (fk[2], model._ntag)
-    except (AttributeError, IndexError, TypeError):  # pragma: no cover - another flexarm_sim
-        return None
+    return model.compiled_constants()
 
 
 def compile_seconds(n_modes: int) -> float | None:

@@ -460,6 +460,16 @@ class FlexArmModel:
         self._fk = (fast.rk4_batch, fast.rhs_batch, P)
         return self._fk
 
+    def compiled_constants(self) -> tuple[NDArray[np.float64], tuple] | None:
+        """(packed constants, N tag) of the compiled kernels, or None where that path is off.
+
+        What ``_fast.rk4_batch`` / ``rhs_batch`` take besides the states and torques, for code that
+        calls them inside its own compiled loop (the compiled UKF): the same equations as
+        :meth:`step`, one place. None: numba unavailable or disabled (``FLEXARM_SIM_NO_NUMBA``).
+        """
+        fk = self._init_fast() if self._fk is _UNSET else self._fk
+        return None if fk is None else (fk[2], self._ntag)
+
     def _compiled(
         self, v: ArrayLike, f: ArrayLike | None, h: float | None = None, substeps: int = 1
     ) -> NDArray | None:
