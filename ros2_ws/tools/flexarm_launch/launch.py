@@ -161,6 +161,7 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
         print(f"flexarm launch: invalid scenario: {exc}", file=sys.stderr)
         return exit_codes.BAD_PARAMETER
     loop_cpu = None  # the realtime container's loop: a CPU alone (the launcher keeps off it too)
+    launcher_cpus: set[int] | None = None  # the launcher's own CPUs before it moved off the loop's
     if args.container and sc["mode"] == "realtime":
         try:
             loop_cpu = plan_loop_cpu(args.loop_cpu, key="--loop-cpu")
@@ -244,8 +245,9 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
                 if loop_cpu is not None:
                     rec += ["--loop-cpu", str(loop_cpu.cpu) if loop_cpu.pinned else "none"]
                 group.start("container", [sys.executable, "-m", "flexarm_launch.container", *rec, *ros_args])
-                if loop_cpu is not None and loop_cpu.pinned:
-                    move_process(os.getpid(), loop_cpu.others)  # the launcher's threads, and those to come
+                if loop_cpu is not None and loop_cpu.pinned:  # the launcher's threads, and those to come
+                    launcher_cpus = os.sched_getaffinity(0)
+                    move_process(os.getpid(), loop_cpu.others)
             elif args.compose:
                 nodes = ["plant", "ukf", "smc"] if sim else ["ukf", "smc"]
                 group.start(
@@ -385,6 +387,8 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
         group.stop_all(order=stop_order)
         if mon is not None:
             mon.close()
+        if launcher_cpus is not None:  # this process's CPUs as they were (launch.run called in-process)
+            move_process(os.getpid(), launcher_cpus)
         if (
             log_dir.is_relative_to(work)
             and group.dead()
