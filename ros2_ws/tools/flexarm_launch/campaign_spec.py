@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from flexarm_launch.node_params import resolve_in, resolve_scenario
 from flexarm_launch.scenario import ScenarioError, link_extents, validate
 
 CAMPAIGN_DIR = Path(__file__).resolve().parents[2] / "config" / "campaigns"
@@ -103,13 +104,7 @@ class RunSpec:
 
 def resolve_campaign(arg: str) -> Path:
     """A path, or a bare name of a file in ``ros2_ws/config/campaigns`` (``mismatch``)."""
-    p = Path(arg)
-    if p.is_file():
-        return p
-    for cand in (CAMPAIGN_DIR / arg, CAMPAIGN_DIR / f"{arg}.yaml"):
-        if cand.is_file():
-            return cand
-    return p
+    return resolve_in(CAMPAIGN_DIR, arg)
 
 
 def _pair(key: str, v: Any, lo: float, hi: float | None = None) -> tuple[float, float]:
@@ -215,7 +210,6 @@ def validate_campaign(raw: Any) -> dict[str, Any]:
     dets = c["detectors"]
     if not (isinstance(dets, list) and dets and all(d in DETECTORS for d in dets)):
         raise CampaignError(f"detectors: must be a non-empty list of {', '.join(DETECTORS)}, got {dets!r}")
-    from flexarm_launch.node_params import resolve_scenario
 
     base = resolve_scenario(str(c["base"]))
     if not base.is_file():

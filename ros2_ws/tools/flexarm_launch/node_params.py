@@ -19,17 +19,23 @@ from flexarm_launch.scenario import Scenario, truth_parameters
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "config" / "scenarios"
 
 
-def resolve_scenario(arg: str | None) -> Path:
-    """A path, or a bare name of a file in ``ros2_ws/config/scenarios`` (``paper_collision``)."""
-    if arg is None:
-        return SCENARIO_DIR / "paper_collision.yaml"
+def resolve_in(directory: Path, arg: str) -> Path:
+    """``arg`` if it is a file, else the file of that name (``.yaml`` optional) in ``directory``.
+
+    Neither: ``arg`` as it is, for its loader to report missing.
+    """
     p = Path(arg)
     if p.is_file():
         return p
-    for cand in (SCENARIO_DIR / arg, SCENARIO_DIR / f"{arg}.yaml"):
+    for cand in (directory / arg, directory / f"{arg}.yaml"):
         if cand.is_file():
             return cand
-    return p  # load() reports it missing
+    return p
+
+
+def resolve_scenario(arg: str | None) -> Path:
+    """A path, or a bare name of a file in ``ros2_ws/config/scenarios`` (``paper_collision``)."""
+    return SCENARIO_DIR / "paper_collision.yaml" if arg is None else resolve_in(SCENARIO_DIR, arg)
 
 
 def node_parameters(sc: Scenario, *, autostart: bool, min_subscribers: int) -> dict[str, dict[str, Any]]:
