@@ -13,7 +13,7 @@ process's, the launcher's) on the others, and the loop waiting for its deadline 
 sleeping. Measured on this 2-core VM (realtime container, recorded): a cycle that follows a sleep
 runs about 2x slower than one that follows a busy wait (the vCPU halts while the thread sleeps and
 comes back cold: 700-830 us against 400-550 us per cycle), and periods written in time went from
-56-80 % to 96-99 %. A thread that never sleeps must not be SCHED_FIFO where the kernel limits
+26-81 % to 99.0-99.8 %. A thread that never sleeps must not be SCHED_FIFO where the kernel limits
 real-time threads (``/proc/sys/kernel/sched_rt_runtime_us`` 950000 of 1000000 by default): it is
 throttled for the remaining 50 ms of every second, which showed as 50 ms stalls about once a
 second; :func:`rt_runtime_limited` says whether that limit is set.
@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 __all__ = [
     "LoopCpu",
+    "allowed_cpus",
     "move_process",
     "pin_loop_thread",
     "plan_loop_cpu",
@@ -91,7 +92,7 @@ def plan_loop_cpu(
     caller's user spells it).
     ``allowed``: the CPUs this process may run on (default: ``os.sched_getaffinity(0)``).
     """
-    cpus = set(allowed) if allowed is not None else _allowed_cpus()
+    cpus = set(allowed) if allowed is not None else allowed_cpus()
     text = str(request).strip().lower()
     if text in ("none", "off", "-1"):
         return LoopCpu(None, frozenset(cpus))
@@ -111,7 +112,8 @@ def plan_loop_cpu(
     return LoopCpu(cpu, frozenset(cpus - {cpu}))
 
 
-def _allowed_cpus() -> set[int]:
+def allowed_cpus() -> set[int]:
+    """The CPUs the calling thread may run on (all of them where the OS cannot say)."""
     try:
         return set(os.sched_getaffinity(0))
     except (AttributeError, OSError):  # not Linux

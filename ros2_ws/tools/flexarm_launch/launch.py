@@ -51,7 +51,7 @@ from pathlib import Path
 from typing import Any
 
 from flexarm_sim.plant_config import EXIT_OUT_OF_RANGE
-from flexarm_sim.realtime import move_process, plan_loop_cpu
+from flexarm_sim.realtime import allowed_cpus, move_process, plan_loop_cpu
 
 from flexarm_launch.graph_monitor import GraphMonitor, Progress, graph_needs
 from flexarm_launch.node_params import node_parameters, resolve_scenario, write_params_file
@@ -246,7 +246,7 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
                     rec += ["--loop-cpu", str(loop_cpu.cpu) if loop_cpu.pinned else "none"]
                 group.start("container", [sys.executable, "-m", "flexarm_launch.container", *rec, *ros_args])
                 if loop_cpu is not None and loop_cpu.pinned:  # the launcher's threads, and those to come
-                    launcher_cpus = os.sched_getaffinity(0)
+                    launcher_cpus = allowed_cpus()
                     move_process(os.getpid(), loop_cpu.others)
             elif args.compose:
                 nodes = ["plant", "ukf", "smc"] if sim else ["ukf", "smc"]

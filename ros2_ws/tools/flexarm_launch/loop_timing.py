@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from flexarm_sim.realtime import (
     LoopCpu,
+    allowed_cpus,
     move_process,
     pin_loop_thread,
     realtime_scheduling,
@@ -214,17 +215,10 @@ def bare_thread_floor(
         out["on_time_pct"] = 100.0 * float(np.mean(lates + int(work_ns) < int(dt_ns)))
         out["wake_late_p99_us"] = float(np.percentile(lates, 99)) * 1e-3
 
-    before = _affinity()
+    before = allowed_cpus()
     t = threading.Thread(target=run, name="bare-floor")
     t.start()
     t.join()
-    if placement is not None and placement.pinned and before:  # the process's threads back where they were
+    if placement is not None and placement.pinned:  # the process's threads back where they were
         move_process(os.getpid(), before)
     return out
-
-
-def _affinity() -> set[int]:
-    try:
-        return set(os.sched_getaffinity(0))
-    except (AttributeError, OSError):  # not Linux
-        return set()
