@@ -213,9 +213,9 @@ class LoopContainer:
         t0 = time.monotonic()
         k = 0  # sample
         j = 0  # wall-clock period (realtime): j >= k, the periods lost to stalls in between
-        gc.collect()
-        gc.freeze()  # what exists now is never scanned again: shorter collections in the loop
-        # T0 after that collection (150 ms here, all the modules' objects): the first period is now
+        # What exists now is never scanned again: shorter collections in the loop. The full
+        # collection before it (90 ms here: all the modules' objects) ran before the start (main).
+        gc.freeze()
         sched = Schedule(self.dt_ns, spin_ns=self.spin_ns)
         try:
             while k <= self.last_k and alive() and not self.plant.halted and not self.plant.done:
@@ -403,6 +403,7 @@ def main(argv: list[str] | None = None) -> int:
         ex = make_executor("events")
         for n in nodes:
             ex.add_node(n)
+        gc.collect()  # before the start, not in the run's time (run() then freezes what is left)
         log = plant.get_logger()
         log.info(f"loop container: hardware {a.hardware}, {plant.cfg.mode}; waiting for the start")
         while running() and not plant.started and not plant.done:
