@@ -13,10 +13,11 @@ process's, the launcher's) on the others, and the loop waiting for its deadline 
 sleeping. Measured on this 2-core VM (realtime container, recorded): a cycle that follows a sleep
 runs about 2x slower than one that follows a busy wait (the vCPU halts while the thread sleeps and
 comes back cold: 700-830 us against 400-550 us per cycle), and periods written in time went from
-26-81 % to 99.0-99.8 %. A thread that never sleeps must not be SCHED_FIFO where the kernel limits
-real-time threads (``/proc/sys/kernel/sched_rt_runtime_us`` 950000 of 1000000 by default): it is
-throttled for the remaining 50 ms of every second, which showed as 50 ms stalls about once a
-second; :func:`rt_runtime_limited` says whether that limit is set.
+26-81 % to medians of 98.9-99.8 % over five benchmarks. A thread that never sleeps must not be
+SCHED_FIFO where the kernel limits real-time threads (``/proc/sys/kernel/sched_rt_runtime_us``
+950000 of 1000000 by default): it is throttled for the remaining 50 ms of every second, which
+showed as 50 ms stalls about once a second; :func:`rt_runtime_limited` says whether that limit is
+set.
 """
 
 from __future__ import annotations
