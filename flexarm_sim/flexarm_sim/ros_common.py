@@ -66,6 +66,8 @@ ACK_WAIT_S = 10.0
 #: A :class:`DataPublisher` held back by a reader warns after this many seconds, then every
 #: FLOW_LOG_PERIOD_S.
 FLOW_WARN_AFTER_S = 1.0
+#: A keep-last writer's write the middleware refuses is retried this long (s), then dropped.
+REFUSED_RETRY_S = 0.005
 FLOW_LOG_PERIOD_S = 5.0
 
 
@@ -83,6 +85,8 @@ def data_qos(mode: str | None) -> QoSProfile:
       that sample is not sent (it takes no sequence number). What was written is never lost.
     * keep-last N writer: never blocks; once the reader's 5000 and the writer's N are full, the writer
       drops its oldest unacknowledged sample: lost for that reader (a sequence gap the recorder counts).
+      Now and then, written as fast as possible to a reader that takes nothing, a write is refused
+      for a moment ("cannot publish data"; retried, it went out 0.26 ms later): see DataPublisher.
     * keep-last reader: never blocks any writer; it keeps its own last N.
 
     Hence:
@@ -113,8 +117,9 @@ class DataPublisher(Publisher):
     ``publish``: when a keep-all writer's history is full of samples a reliable reader has not
     acknowledged, the write fails after 100 ms (:func:`data_qos`); it is retried until the sample
     goes out, with a warning after :data:`FLOW_WARN_AFTER_S` s of waiting and then every
-    :data:`FLOW_LOG_PERIOD_S` s: the caller (the lockstep loop) waits for the reader. Any other
-    failure, or one of a keep-last writer, is raised.
+    :data:`FLOW_LOG_PERIOD_S` s: the caller (the lockstep loop) waits for the reader. A keep-last
+    writer's refused write is retried for :data:`REFUSED_RETRY_S` only, then dropped and counted
+    (:meth:`_retry_refused`). Any other failure is raised.
     ``destroy``: first waits up to :data:`ACK_WAIT_S` s until the reliable readers acknowledged every
     sample, so that a node ending by itself (the plant after its last sample) does not take its last
     samples with it; once the context is shut down (SIGINT) there is no waiting. Measured: with
@@ -128,6 +133,8 @@ class DataPublisher(Publisher):
 
     #: seconds the writes of this publisher waited for a reader, in total
     flow_wait_s = 0.0
+    #: keep-last writes the middleware refused for :data:`REFUSED_RETRY_S` (dropped samples)
+    dropped = 0
 
     def publish(self, msg: Any) -> None:
         """Publish ``msg``; a keep-all writer held back by a reader waits (see the class)."""
@@ -136,8 +143,11 @@ class DataPublisher(Publisher):
             super().publish(msg)
             return
         except Exception as exc:  # noqa: BLE001 (RCLError: only the "history full" one is retried)
-            if not self._held_back(exc):
+            if not self._refused(exc):
                 raise
+        if self.qos_profile.history != HistoryPolicy.KEEP_ALL:
+            self._retry_refused(msg)
+            return
         t0 = time.monotonic()
         next_log = t0 + FLOW_WARN_AFTER_S
         from rclpy.logging import get_logger
@@ -148,7 +158,7 @@ class DataPublisher(Publisher):
                 super().publish(msg)
                 break
             except Exception as exc:  # noqa: BLE001
-                if not self._held_back(exc):
+                if not self._refused(exc):
                     raise
             if STOP_SIGNALLED.is_set():  # the process is stopping: the sample is dropped
                 return
@@ -164,11 +174,36 @@ class DataPublisher(Publisher):
                 )
         self.flow_wait_s += time.monotonic() - t0
 
-    def _held_back(self, exc: BaseException) -> bool:
-        return (
-            self.qos_profile.history == HistoryPolicy.KEEP_ALL
-            and "cannot publish data" in str(exc)
-            and _context_ok(self)
+    def _refused(self, exc: BaseException) -> bool:
+        """The middleware refused the write ("cannot publish data"), the context still up."""
+        return "cannot publish data" in str(exc) and _context_ok(self)
+
+    def _retry_refused(self, msg: Any) -> None:
+        """A keep-last write the middleware refused: retried for :data:`REFUSED_RETRY_S`, then dropped.
+
+        A keep-last writer never waits for a reader, but Fast DDS refuses a write now and then when
+        a reader has stopped taking and samples are written as fast as possible (about one run in
+        five of ``tests/faults/test_under_load.py``'s 12000 samples per topic). Raising there ended
+        the node; the sample goes out a moment later instead, or is dropped, counted in
+        :attr:`dropped` and logged (a drop takes no sequence number: the recorder cannot see it).
+        """
+        end = time.monotonic() + REFUSED_RETRY_S
+        while not STOP_SIGNALLED.is_set():
+            time.sleep(0.0001)
+            try:
+                super().publish(msg)
+                return
+            except Exception as exc:  # noqa: BLE001
+                if not self._refused(exc):
+                    raise
+            if time.monotonic() >= end:
+                break
+        self.dropped += 1
+        from rclpy.logging import get_logger
+
+        get_logger("flexarm.flow_control").warning(
+            f"{self.topic_name}: the middleware refused a sample for {REFUSED_RETRY_S * 1e3:.0f} ms "
+            f"(a keep-last writer: nothing waits); dropped ({self.dropped} so far)"
         )
 
     def destroy(self) -> None:
