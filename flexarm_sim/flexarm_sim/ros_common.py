@@ -139,12 +139,8 @@ class DataPublisher(Publisher):
     def publish(self, msg: Any) -> None:
         """Publish ``msg``; a keep-all writer held back by a reader waits (see the class)."""
         self._flexarm_published = True
-        try:
-            super().publish(msg)
+        if self._try_publish(msg):
             return
-        except Exception as exc:  # noqa: BLE001 (RCLError: only the "history full" one is retried)
-            if not self._refused(exc):
-                raise
         if self.qos_profile.history != HistoryPolicy.KEEP_ALL:
             self._retry_refused(msg)
             return
@@ -154,12 +150,8 @@ class DataPublisher(Publisher):
 
         while True:
             tried = time.monotonic()
-            try:
-                super().publish(msg)
+            if self._try_publish(msg):
                 break
-            except Exception as exc:  # noqa: BLE001
-                if not self._refused(exc):
-                    raise
             if STOP_SIGNALLED.is_set():  # the process is stopping: the sample is dropped
                 return
             now = time.monotonic()
@@ -174,9 +166,18 @@ class DataPublisher(Publisher):
                 )
         self.flow_wait_s += time.monotonic() - t0
 
-    def _refused(self, exc: BaseException) -> bool:
-        """The middleware refused the write ("cannot publish data"), the context still up."""
-        return "cannot publish data" in str(exc) and _context_ok(self)
+    def _try_publish(self, msg: Any) -> bool:
+        """One write: True if it went out, False if the middleware refused it (the callers retry).
+
+        Refused: "cannot publish data" with the context still up. Any other failure is raised.
+        """
+        try:
+            super().publish(msg)
+            return True
+        except Exception as exc:  # noqa: BLE001 (RCLError: only the refusal is the callers')
+            if "cannot publish data" in str(exc) and _context_ok(self):
+                return False
+            raise
 
     def _retry_refused(self, msg: Any) -> None:
         """A keep-last write the middleware refused: retried for :data:`REFUSED_RETRY_S`, then dropped.
@@ -190,12 +191,8 @@ class DataPublisher(Publisher):
         end = time.monotonic() + REFUSED_RETRY_S
         while not STOP_SIGNALLED.is_set():
             time.sleep(0.0001)
-            try:
-                super().publish(msg)
+            if self._try_publish(msg):
                 return
-            except Exception as exc:  # noqa: BLE001
-                if not self._refused(exc):
-                    raise
             if time.monotonic() >= end:
                 break
         self.dropped += 1
