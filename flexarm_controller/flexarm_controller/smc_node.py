@@ -79,6 +79,7 @@ class SmcNode(FlexarmNode):
         self.cfg = validate(values)  # ConfigError names the key
         self.model = build_model(self.cfg)
         self.ctrl = TipController(self.model, self.cfg)
+        compiled = self.ctrl.warmup()  # the model kernels now, not in the first collision's sample
         self.n = int(self.model.n_state)
         self.dt_ns = dt_to_ns(self.model.dt)
         self._check_initial_angles()
@@ -127,7 +128,8 @@ class SmcNode(FlexarmNode):
             f"smc ready: N = {self.cfg.n_modes}, linearization = {self.cfg.linearization}, "
             f"F = {self.cfg.F}, delta = {self.cfg.delta}, "
             f"sampled-loop radius {self.ctrl.sampled_radius:.4f}, trajectory = {self.cfg.trajectory_kind}, "
-            f"watchdog {self.cfg.watchdog_timeout * 1e3:.0f} ms"
+            f"watchdog {self.cfg.watchdog_timeout * 1e3:.0f} ms, "
+            f"hold-point prediction {'compiled' if compiled else 'numpy (numba off)'}"
         )
 
     # -- helpers --------------------------------------------------------------------

@@ -141,3 +141,27 @@ def test_rule_fallbacks(moving, arm_model):
     assert hp.source == "firing-sample" and hp.k_used == 25
     hp = empty.hold_point(40, 0.001)  # neither: the last estimate
     assert hp.source == "last" and hp.k_used == 29
+
+
+def test_warmup_loads_the_kernels_the_hold_point_prediction_steps_with():
+    """The kernels the first collision's hold-point prediction steps with are loaded by warmup().
+
+    The smc node calls ``TipController.warmup()`` at start-up, so that prediction (model.step)
+    does not pay numba's start-up inside its sample.
+    """
+    from flexarm_sim.core.model import FlexArmModel
+    from flexarm_sim.core.params import load_params
+
+    model = FlexArmModel(load_params(), n_modes=2)  # a fresh model: no kernel loaded yet
+    assert not isinstance(model._fk, tuple)
+    ctrl = TipController(model, load_config())
+    assert ctrl.warmup() is True
+    assert isinstance(model._fk, tuple)  # the compiled (rk4, rhs, constants) the prediction uses
+    rk4 = model._fk[0]
+    n_sigs = len(rk4.signatures)
+    hist = EstimateHistory(model, max_gap=2)
+    v = model.state(theta=(0.6, -0.72))
+    hist.record(10, v)
+    hist.record_torque(10, np.array([0.1, -0.1]))
+    assert hist.hold_point(12, 11.4 * model.dt) is not None
+    assert len(rk4.signatures) == n_sigs  # the prediction ran on the warmed specialization

@@ -404,6 +404,8 @@ def test_safety_stop_is_published_latched_and_logged_once():
         assert probe.status[-1].rejected_estimates == 1 and probe.status[-1].mode == "STOPPED"
     _out, err = proc.captured
     assert err.count("safety stop at t =") == 1, err
+    # the model kernels of the reaction's hold-point prediction were loaded at start-up
+    assert "hold-point prediction compiled" in err, err
 
 
 def test_bad_parameters_exit_nonzero_naming_the_key():

@@ -193,6 +193,16 @@ class TipController:
         self.last_tip: np.ndarray | None = None
         self.last_message = ""
 
+    def warmup(self) -> bool:
+        """Compile (or load from numba's cache) the model kernels now; True if the compiled path is on.
+
+        Only the reaction steps the model (the hold point's RK4 prediction, eqs. 15-17, in
+        ``EstimateHistory``), so without this the first collision paid numba's start-up in its
+        own sample: 0.3-0.6 s measured in a separate smc process, the plant holding its torque.
+        """
+        warm = getattr(self.model, "warmup", None)
+        return bool(warm()) if callable(warm) else False
+
     def reset(self) -> None:
         """Start the run again (driver restart): TRACKING on the original reference from t = 0.
 
