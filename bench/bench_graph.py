@@ -14,7 +14,8 @@ Prints, for the 3 s paper_collision scenario recorded to a bag:
 - the floor of any lockstep loop across three processes on this machine: a ring of
   empty callbacks (``ring_floor.py``), and the same with 50 us of work per node
   (about what plant, ukf and smc compute per sample); and the wake-up lateness of a bare
-  Python thread on 1 ms deadlines.
+  Python thread on 1 ms deadlines. The ring floors are measured under the CPU wake-up latency
+  request (0 us) the launcher holds for its separate runs, so both sides see the same CPUs.
 """
 
 from __future__ import annotations
@@ -97,10 +98,14 @@ def cpu_bound(cpu_dir: Path, samples: int) -> None:
 def main() -> int:
     """Print the figures."""
     sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from flexarm_sim.realtime import CpuLatencyRequest
     from ring_floor import measure, timer_floor
 
-    floor = measure()
-    floor_busy = measure(busy_us=50.0)
+    # the floors under the request the launcher holds for its separate runs (--cpu-latency-us auto)
+    with CpuLatencyRequest(0) as wakeup:
+        print(f"{'floors and separate runs':32s} {wakeup.note}")
+        floor = measure()
+        floor_busy = measure(busy_us=50.0)
     emit(ring_floor_us=float(floor), ring_floor_busy_us=float(floor_busy))
     print(
         f"{'floor: 3-process ring':32s} {floor:.0f} us per loop with empty callbacks (real-time factor "

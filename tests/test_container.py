@@ -188,6 +188,7 @@ def test_loop_status_and_the_summary_line(started: Any, tmp_path: Path) -> None:
     # the launcher follows loop_status: the whole run, from the first sample's stamp (which the
     # message gives, whichever message its depth-1 reader kept first) to the last one's
     assert "simulated 0.800 s in" in out, out
+    assert "CPU wake-up latency" not in out  # auto: the container's loop does not sleep, none held
 
 
 def _wait(cond: Any, timeout: float, what: str, proc: subprocess.Popen) -> None:

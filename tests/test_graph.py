@@ -164,6 +164,27 @@ def test_collision_detected_at_impact(collision_run):
     assert all(v == "TRACKING" for k, v in status.items() if k < 1000)
 
 
+def test_the_separate_graph_holds_the_cpu_wakeup_latency(collision_run):
+    """--cpu-latency-us auto holds 0 us for separate processes and nothing for the container.
+
+    The launcher says whether the kernel took it; a bad value is refused naming the option.
+    """
+    from flexarm_launch.launch import cpu_latency_for
+    from flexarm_sim.realtime import CPU_LATENCY_DEVICE
+
+    _, res, _ = collision_run
+    if os.access(CPU_LATENCY_DEVICE, os.W_OK):
+        assert "CPU wake-up latency held at 0 us while the run lasts" in res.stderr, res.stderr
+    else:
+        assert "CPU wake-up latency: not held (" in res.stderr, res.stderr
+    assert cpu_latency_for("auto", container=False) == 0
+    assert cpu_latency_for("auto", container=True) is None
+    assert cpu_latency_for("none", container=False) is None
+    assert cpu_latency_for("20", container=True) == 20
+    with pytest.raises(ValueError, match="^--cpu-latency-us: "):
+        cpu_latency_for("soon", container=False)
+
+
 def test_paper_collision_tip_held_within_5_mm(collision_run):
     """0.5 N s, the paper's r(k): the true tip stays within 5 mm of the true tip at the impact (Fig. 7).
 

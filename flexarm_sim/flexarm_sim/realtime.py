@@ -18,18 +18,29 @@ SCHED_FIFO where the kernel limits real-time threads (``/proc/sys/kernel/sched_r
 950000 of 1000000 by default): it is throttled for the remaining 50 ms of every second, which
 showed as 50 ms stalls about once a second; :func:`rt_runtime_limited` says whether that limit is
 set.
+
+A CPU wake-up latency request (:class:`CpuLatencyRequest`): the PM QoS request of
+``/dev/cpu_dma_latency``, held while a run lasts (what ``cyclictest`` does by default). At 0 us the
+idle CPUs poll instead of halting, so a thread woken by a message or a timer finds its CPU running:
+the separate-process lockstep graph, where every sample wakes three sleeping processes in turn, went
+from a real-time factor of 0.25-0.34 to 0.38-0.49 recorded (three A/B pairs) on this 2-core VM, whose
+cpuidle driver (haltpoll, ``guest_halt_poll_ns`` 0) otherwise halts the vCPU at once.
 """
 
 from __future__ import annotations
 
 import os
+import struct
 import threading
 from dataclasses import dataclass
 
 __all__ = [
+    "CPU_LATENCY_DEVICE",
+    "CpuLatencyRequest",
     "LoopCpu",
     "allowed_cpus",
     "move_process",
+    "parse_cpu_latency",
     "pin_loop_thread",
     "plan_loop_cpu",
     "realtime_scheduling",
@@ -171,3 +182,99 @@ def rt_runtime_limited() -> bool:
             return int(f.read().strip()) != -1
     except (OSError, ValueError):  # not Linux: assume the limit (the safe choice)
         return True
+
+
+#: The kernel's PM QoS CPU latency device: a request (a 32-bit integer, us) holds while its file
+#: descriptor stays open; the CPUs' idle states keep their exit latency at or below the smallest
+#: request held (0: the idle loop polls). Root only by default (mode 0600).
+CPU_LATENCY_DEVICE = "/dev/cpu_dma_latency"
+
+
+def parse_cpu_latency(request: str | int | None, key: str = "cpu_latency_us") -> int | None:
+    """A CPU wake-up latency request: ``none`` (None: no request) or whole microseconds >= 0.
+
+    ValueError names ``key`` (the setting as the caller's user spells it). ``auto`` is the
+    caller's to resolve first.
+    """
+    text = str(request).strip().lower() if request is not None else "none"
+    if text in ("none", "off"):
+        return None
+    try:
+        us = int(text)
+    except ValueError:
+        raise ValueError(f"{key}: {request!r} is not none or whole microseconds (e.g. 0)") from None
+    if us < 0:
+        raise ValueError(f"{key}: {us} us is negative")
+    return us
+
+
+class CpuLatencyRequest:
+    """Hold a CPU wake-up latency request (PM QoS, :data:`CPU_LATENCY_DEVICE`) while in use.
+
+    Parameters
+    ----------
+    latency_us : the wake-up latency to ask for, us (0: idle CPUs poll); None asks for nothing.
+    path : the device (a test passes a file of its own).
+
+    ``with CpuLatencyRequest(0) as req: ...`` (or :meth:`acquire` / :meth:`release`); ``req.held``
+    says whether the kernel took it, ``req.note`` a line for the log. Never raises: without the
+    permission (not root, no udev rule) or without the device (not Linux, most containers) the
+    CPUs keep their idle states. The kernel drops the request when the descriptor closes, also
+    when the process dies, so nothing outlives the run.
+
+    References
+    ----------
+    Linux ``Documentation/power/pm_qos_interface.rst`` (the CPU latency QoS interface);
+    rt-tests ``cyclictest --latency`` (the same request, 0 by default).
+    """
+
+    def __init__(self, latency_us: int | None, path: str = CPU_LATENCY_DEVICE) -> None:
+        self.latency_us = latency_us
+        self.path = path
+        self._fd: int | None = None
+        self.note = "CPU wake-up latency: not requested"
+
+    @property
+    def held(self) -> bool:
+        """The request is open (the kernel applies it)."""
+        return self._fd is not None
+
+    def acquire(self) -> CpuLatencyRequest:
+        """Open the device and write the request; ``note`` says what happened."""
+        if self.latency_us is None or self._fd is not None:
+            return self
+        try:
+            fd = os.open(self.path, os.O_WRONLY)
+        except OSError as exc:
+            self.note = (
+                f"CPU wake-up latency: not held ({self.path}: {exc.strerror or exc.__class__.__name__}; "
+                "root or a udev rule grants it): idle CPUs halt, wake-ups are slower"
+            )
+            return self
+        try:
+            os.write(fd, struct.pack("=i", int(self.latency_us)))
+        except OSError as exc:
+            os.close(fd)
+            self.note = (
+                f"CPU wake-up latency: not held ({self.path} refused {self.latency_us} us: {exc.strerror})"
+            )
+            return self
+        self._fd = fd
+        self.note = f"CPU wake-up latency held at {self.latency_us} us while the run lasts ({self.path}" + (
+            "; idle CPUs poll instead of halting)" if self.latency_us == 0 else ")"
+        )
+        return self
+
+    def release(self) -> None:
+        """Close the descriptor: the kernel drops the request."""
+        if self._fd is not None:
+            try:
+                os.close(self._fd)
+            finally:
+                self._fd = None
+
+    def __enter__(self) -> CpuLatencyRequest:
+        return self.acquire()
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()

@@ -51,7 +51,13 @@ from pathlib import Path
 from typing import Any
 
 from flexarm_sim.plant_config import EXIT_OUT_OF_RANGE
-from flexarm_sim.realtime import allowed_cpus, move_process, plan_loop_cpu
+from flexarm_sim.realtime import (
+    CpuLatencyRequest,
+    allowed_cpus,
+    move_process,
+    parse_cpu_latency,
+    plan_loop_cpu,
+)
 
 from flexarm_launch.graph_monitor import GraphMonitor, Progress, graph_needs
 from flexarm_launch.node_params import node_parameters, resolve_scenario, write_params_file
@@ -168,6 +174,11 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
         except ValueError as exc:
             print(f"flexarm launch: {exc}", file=sys.stderr)
             return exit_codes.BAD_PARAMETER
+    try:
+        latency = cpu_latency_for(args.cpu_latency_us, container=args.container)
+    except ValueError as exc:
+        print(f"flexarm launch: {exc}", file=sys.stderr)
+        return exit_codes.BAD_PARAMETER
     record_dir = Path(args.record) if args.record else None
     min_subs = 1 + (1 if record_dir else 0)
     params = node_parameters(sc, autostart=False, min_subscribers=min_subs)
@@ -213,6 +224,9 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
         f"{'' if sim else ', no simulator'}",
         file=sys.stderr,
     )
+    wakeup = CpuLatencyRequest(latency).acquire()  # released in the finally below
+    if latency is not None:
+        print(f"flexarm launch: {wakeup.note}", file=sys.stderr)
     stop_order = ["container", "composed", "plant", "smc", "ukf", "recorder"]
     # the loop container records in its own process (flexarm_tools.inprocess_recorder): a separate
     # recorder takes 4-12 kmsg/s here, the recorded lockstep loop makes 16 kmsg/s and more
@@ -389,6 +403,7 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
             mon.close()
         if launcher_cpus is not None:  # this process's CPUs as they were (launch.run called in-process)
             move_process(os.getpid(), launcher_cpus)
+        wakeup.release()
         if (
             log_dir.is_relative_to(work)
             and group.dead()
@@ -405,6 +420,20 @@ PLANT_EXIT_OUT_OF_RANGE = EXIT_OUT_OF_RANGE
 EXIT_RANGE_STOP = exit_codes.RANGE_STOP
 #: The plant logs the reason of a range stop on one line starting with this.
 RANGE_MARKER = "out of range:"
+
+
+def cpu_latency_for(request: str, container: bool) -> int | None:
+    """The CPU wake-up latency (us) the launcher holds for the run, None for none (``--cpu-latency-us``).
+
+    ``auto``: 0 for separate processes and ``--compose``, where each sample wakes sleeping
+    processes in turn (recorded lockstep, this 2-core VM, A/B pairs: separate 0.25-0.34 -> 0.38-0.49,
+    composed 0.59-0.64 -> 0.63-0.72); none for the container, whose loop does not sleep between
+    the samples (lockstep: back to back; realtime: a busy wait on a CPU of its own), where it
+    measured no better and would only keep the idle CPUs polling.
+    """
+    if str(request).strip().lower() == "auto":
+        return None if container else 0
+    return parse_cpu_latency(request, key="--cpu-latency-us")
 
 
 def plant_exit_outcome(code: int | None) -> str:
@@ -520,6 +549,12 @@ def add_parser(sub: Any) -> None:
         "--loop-cpu",
         default="auto",
         help="--container, realtime: the loop thread's CPU, alone (auto: the last of two or more; none; N)",
+    )
+    p.add_argument(
+        "--cpu-latency-us",
+        default="auto",
+        help="CPU wake-up latency to hold while the run lasts (/dev/cpu_dma_latency, root): "
+        "auto (0 for separate processes and --compose, none for --container), none, or N us",
     )
     p.add_argument(
         "--no-sim",
