@@ -3,7 +3,7 @@
 """Compiled (numba) fast path of ``FlexArmModel.rhs`` and ``FlexArmModel.step`` for real float64 states.
 
 Per state the kernel assembles the mass matrix M(q) and the velocity/elastic terms h(q, dq)
-from the model's precomputed constants (the same formulas as ``model._scalar_terms`` and
+from the model's precomputed constants (the same formulas as ``model_terms.scalar_terms`` and
 ``FlexArmModel._dense``), solves M ddq = Q f - h (eqs. 1-4) by an LDL^T factorisation
 (M is symmetric positive definite) and, for ``step``, runs the classical RK4 stages and
 sub-steps (eqs. 15-17, proper RK4) inside ONE compiled call: no Python between stages.
@@ -156,7 +156,8 @@ def _rhs_one(
         else:
             qd2 += acc * v[i]
             qa2 += acc * v[N2 + i]
-    # Velocity-product acceleration of O2 in frame 1 (eq. 2 bracket) and link-2 terms (``_scalar_terms``).
+    # Velocity-product acceleration of O2 in frame 1 (eq. 2 bracket) and link-2 terms
+    # (``model_terms.scalar_terms``).
     Ae0 = -w1 * (L1 * w1 + 2.0 * dU1)
     An0 = -U1 * w1 * w1
     G = m1_2 * w2 * w2 + 2.0 * dS2 * w2

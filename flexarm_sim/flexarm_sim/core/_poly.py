@@ -3,7 +3,7 @@
 """A minimal sparse polynomial type and a batched evaluator for a fixed set of polynomials.
 
 The equations of motion are written once as plain arithmetic on scalar
-quantities (``model._scalar_terms``). Run on numpy arrays they give the
+quantities (``model_terms.scalar_terms``). Run on numpy arrays they give the
 reference values; run on :class:`Poly` variables they give polynomials whose
 monomials and coefficients :class:`PolyKernel` turns into a few numpy calls per
 batch (a product tree over the monomials, then one matrix product). This keeps

@@ -321,10 +321,11 @@ class ContactModel:
                     f"obstacles[{i}]: the post at ({ob.x:g}, {ob.y:g}) m covers the base joint O1"
                 )
         # Mass-matrix pieces of model._dense (single state, fewer numpy calls); checked in the tests.
-        self._D0 = model._D0
-        self._Msym = np.outer(model._E, model._Sv) + np.outer(model._Sv, model._E)
-        self._C0, self._SE, self._Mblk, self._k = model._C0, model._SE, model._Mblk, model._k
-        self._e1, self._s2f = np.array(model._e1), np.array(model._s2f)
+        t = model.terms
+        self._D0 = t.D0
+        self._Msym = np.outer(t.E, t.Sv) + np.outer(t.Sv, t.E)
+        self._C0, self._SE, self._Mblk, self._k = t.C0, t.SE, t.Mblk, t.k
+        self._e1, self._s2f = np.array(t.e1), np.array(t.s2f)
         # |v| @ _bound_w = (sum |u_1k| max|phi_1k|, same for link 2, sum |du_ik| max|phi_ik|, |w1|, |w2|).
         W = np.zeros((model.n_state, 5))
         pm = np.concatenate([self._links[0].phimax, self._links[1].phimax])

@@ -29,7 +29,7 @@ plane) and the Kelvin-Voigt dissipation c_D I int du'' u'' give
 which is eqs. (1)-(4) projected on the modes. The generalized inertial force of a mass
 element is (dr/dq)^T r'' (d/dt dT/ddq - dT/dq = int (dr/dq)^T r'' dm). All beam and tip
 mass contributions reduce to the moments int 1, x, x^2, phi, x phi, phi phi^T of each link
-(tip masses as point terms); see ``_scalar_terms``. Generalized forces (eqs. 3-4):
+(tip masses as point terms); see ``model_terms.scalar_terms``. Generalized forces (eqs. 3-4):
 tau1 - tau2 on theta1 and tau2 on theta2 (motor 2 sits on link 1's tip unit, virtual work
 tau1 dth1 + tau2 (dth2 - dth1)); no torque on the modes (phi'(0) = phi'(l) = 0).
 
@@ -44,13 +44,38 @@ import math
 import os
 import warnings
 from collections.abc import Sequence
-from types import ModuleType, SimpleNamespace
+from types import ModuleType
 
 import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from ._poly import Poly, PolyKernel
+from .model_terms import (
+    B_C,
+    B_G1,
+    B_G2,
+    B_QA2,
+    B_QD1,
+    B_S,
+    B_U1,
+    B_W1,
+    B_W2,
+    K_ADJ,
+    K_AL1,
+    K_AL2,
+    K_H1,
+    K_H2,
+    K_OW1,
+    K_OW2,
+    K_PN0,
+    K_X1,
+    N_BASE,
+    build_terms,
+    kernel_terms,
+    modal_kernel,
+    scalar_terms,
+)
 from .modes import ModeSet, mode_set
 from .params import ArmParams
 
@@ -58,12 +83,6 @@ __all__ = ["FlexArmModel"]
 
 #: RK4 stability bound on the imaginary axis is 2 sqrt(2) = 2.83; |lambda| dt below this is stable.
 RK4_STABILITY = 2.8
-
-# Indices of the scalar base quantities (rows of the base array).
-_C, _S, _U1, _DU1, _S2, _DS2, _W1, _W2, _QD1, _QD2, _QA1, _QA2, _G1, _G2 = range(14)
-_N_BASE = 14
-# Outputs of the compiled block kernel (``_kernel_terms``); adj(S) rows are (s22, -s12, s11).
-_PN0, _X1, _H1, _H2, _AL1, _AL2, _OW1, _OW2, _ADJ = range(9)
 
 External = Sequence[tuple[int, float, float]]
 #: Up to this N the modal coordinates are expanded into the kernel (fewer numpy calls per rhs);
@@ -88,68 +107,12 @@ def _load_fast() -> ModuleType | None:
     return _fast
 
 
-def _scalar_terms(x: Sequence, k: SimpleNamespace) -> tuple:
-    """Scalar parts of M(q) and of the velocity-product terms h(q, dq), written once.
-
-    x = (c, s, U1, dU1, S2, dS2, w1, w2, qd1, qd2, qa1, qa2, ...) with c, s = cos, sin(th2 - th1),
-    U1 = u1(l1), S2 = int u2 dm over link 2 (beam + m2), w_i = dth_i, qd_i = u_i^T M_i du_i,
-    qa_i = u_i^T M_i u_i (M_i the modal mass matrix of link i with its tip mass). Works on numpy
-    arrays (values) and on ``Poly`` variables (for the compiled kernel).
-    Returns (Pn0, X1, h1, h2, M11, M12, M22, al1, al2).
-    """
-    c, s, U1, dU1, S2, dS2, w1, w2, qd1, qd2, qa1, qa2 = x[:12]
-    # Velocity-product acceleration of O2 in frame 1 (e1, n1), eq. (2) bracket.
-    Ae0 = -w1 * (k.L1 * w1 + 2.0 * dU1)
-    An0 = -U1 * w1 * w1
-    # Link 2 (beam 2 + m2) velocity-product terms of int r'' dm, projected on n1 / e1.
-    G = k.m1_2 * w2 * w2 + 2.0 * dS2 * w2
-    H = S2 * w2 * w2
-    Pn0 = k.m0_2 * An0 - s * G - c * H
-    Pe0 = k.m0_2 * Ae0 - c * G + s * H
-    X1 = c * An0 - s * Ae0  # O2 acceleration on n2
-    X2 = s * An0 + c * Ae0  # O2 acceleration on e2
-    h1 = 2.0 * w1 * qd1 + k.L1 * Pn0 - U1 * Pe0  # eq. (3), velocity terms
-    h2 = k.m1_2 * X1 - S2 * X2 + 2.0 * w2 * qd2  # eq. (4), velocity terms
-    al1 = k.L1 * c + U1 * s  # coupling theta1 <-> u2 (eq. 2: L1 cos + u1(l1) sin)
-    al2 = k.m1_2 * c - S2 * s  # coupling theta2 <-> u1(l1)
-    M11 = k.J_th1 + qa1 + k.m0_2 * U1 * U1
-    M12 = k.m1_2 * al1 + S2 * (U1 * c - k.L1 * s)
-    M22 = k.J_th2 + qa2
-    return (Pn0, X1, h1, h2, M11, M12, M22, al1, al2)
-
-
-def _kernel_terms(x: Sequence, k: SimpleNamespace) -> list:
-    """Outputs of the fast kernel: the terms of ``_scalar_terms`` plus the 2x2 Schur complement.
-
-    S = M_tt - M_ta Maa^-1 M_at with Maa^-1 = D0^-1 + g1 R1 + g2 R2 and the columns of M_at
-    col1 = C10 + al1 S, col2 = C20 + al2 E; k.gam[m][p][q] = C_p^T R_m C_q for C in (C10, C20, S, E).
-    Returns (Pn0, X1, h1, h2, al1, al2, w1^2, w2^2, s22, -s12, s11); the last three are adj(S).
-    """
-    Pn0, X1, h1, h2, M11, M12, M22, al1, al2 = _scalar_terms(x, k)
-    w1, w2, g1, g2 = x[_W1], x[_W2], x[_G1], x[_G2]
-    cols = (((0, 1.0), (2, al1)), ((1, 1.0), (3, al2)))
-
-    def quad(i: int, j: int):  # col_i^T Maa^-1 col_j
-        tot = 0.0
-        for m, gm in enumerate((1.0, g1, g2)):
-            part = 0.0
-            for p, cp in cols[i]:
-                for q, cq in cols[j]:
-                    part = part + (cp * cq) * k.gam[m][p][q]
-            tot = tot + gm * part
-        return tot
-
-    s11 = M11 - quad(0, 0)
-    s12 = M12 - quad(0, 1)
-    s22 = M22 - quad(1, 1)
-    return [Pn0, X1, h1, h2, al1, al2, w1 * w1, w2 * w2, s22, -s12, s11]
-
-
 class FlexArmModel:
     """Equations of motion, observation and helpers of the two-link flexible arm (eqs. 1-13, 57-59).
 
     params : validated :class:`ArmParams`; n_modes : N modes per link (default params.n_modes).
-    All array methods accept a leading batch: v of shape (..., n_state).
+    All array methods accept a leading batch: v of shape (..., n_state). ``terms``: the
+    state-independent terms of these equations (:class:`~flexarm_sim.core.model_terms.ModelTerms`).
     """
 
     def __init__(self, params: ArmParams, n_modes: int | None = None) -> None:
@@ -171,146 +134,30 @@ class FlexArmModel:
         self.idx_u = slice(2 * N, 4 * N)
         self.idx_dtheta = slice(4 * N, 4 * N + 2)
         self.idx_theta = slice(4 * N + 2, 4 * N + 4)
-        self._build_constants()
-        self._kernel = PolyKernel(_kernel_terms([Poly.var(i) for i in range(_N_BASE)], self._k), _N_BASE)
-        self._mkernel = self._modal_kernel() if N <= _MODAL_KERNEL_MAX_N else None
+        self.terms = build_terms(p, self.modes, N)  # the state-independent terms (model_terms.py)
+        self._kernel = PolyKernel(kernel_terms([Poly.var(i) for i in range(N_BASE)], self.terms.k), N_BASE)
+        self._mkernel = modal_kernel(self.terms, N) if N <= _MODAL_KERNEL_MAX_N else None
         self._fk = _UNSET  # compiled path: (rk4, rhs, packed constants) or None, set on first use
         self._ntag = (0,) * N  # N as a tuple length: a compile-time constant of the kernels
         self._f0 = np.zeros((1, 2))  # f = None on the compiled path
         self._jacobian_rows: dict[tuple, tuple[NDArray, NDArray]] = {}  # contact_jacobians' memo
 
     # ------------------------------------------------------------------ constants
-    def _build_constants(self) -> None:
-        p, N = self.params, self.n_modes
-        m1s, m2s = self.modes
-        l1, l2, L1, L2 = p.link_length1, p.link_length2, self.L1, self.L2
-        rs1, rs2 = p.mass_per_length1, p.mass_per_length2
-        e1, e2 = m1s.tip, m2s.tip
-        k = SimpleNamespace(L1=L1, L2=L2)
-        # Link-2 family (beam 2 + m2 at x = L2): int 1, x, x^2 dm.
-        k.m0_2 = rs2 * l2 + p.tip_mass2
-        k.m1_2 = rs2 * l2**2 / 2.0 + p.tip_mass2 * L2
-        m2_2 = rs2 * l2**3 / 3.0 + p.tip_mass2 * L2**2
-        s2f = rs2 * m2s.integral + p.tip_mass2 * e2  # int phi dm
-        w2f = rs2 * m2s.moment + p.tip_mass2 * L2 * e2  # int x phi dm
-        M2f = rs2 * m2s.gram + p.tip_mass2 * np.outer(e2, e2)  # int phi phi^T dm
-        # Link-1 family (beam 1 + m1 at x = L1).
-        m2_1 = rs1 * l1**3 / 3.0 + p.tip_mass1 * L1**2
-        w1f = rs1 * m1s.moment + p.tip_mass1 * L1 * e1
-        M1f = rs1 * m1s.gram + p.tip_mass1 * np.outer(e1, e1)
-        # Rotational inertias: J1, J3 turn with theta1, J2, J4 with theta2.
-        k.J_th1 = p.hub_inertia1 + p.tip_inertia1 + m2_1 + k.m0_2 * L1**2
-        k.J_th2 = p.hub_inertia2 + p.tip_inertia2 + m2_2
-        self._k = k
-        self._e1, self._e2, self._s2f = e1, e2, s2f
-        Z = np.zeros(N)
-        self._E = np.concatenate([e1, Z])  # u1(l1) direction in the modal block
-        self._Sv = np.concatenate([Z, s2f])  # int u2 dm direction
-        self._C10 = np.concatenate([w1f + k.m0_2 * L1 * e1, Z])  # theta1 column, constant part
-        self._C20 = np.concatenate([Z, w2f])  # theta2 column, constant part
-        A1 = M1f + k.m0_2 * np.outer(e1, e1)
-        self._D0 = scipy.linalg.block_diag(A1, M2f)  # modal block of M at c = 0
-        # Stiffness K_i = EI_i Psi_i (eq. 49) and Kelvin-Voigt damping D_i = c_D I_i Psi_i.
-        K = scipy.linalg.block_diag(p.flexural_rigidity1 * m1s.psi, p.flexural_rigidity2 * m2s.psi)
-        D = p.kelvin_voigt_damping * scipy.linalg.block_diag(
-            p.second_moment1 * m1s.psi, p.second_moment2 * m2s.psi
-        )
-        self._K, self._Dmp = K, D
-        # Fast path: Maa(c) = D0 + c (E S^T + S E^T); Woodbury: Maa^-1 = D0^-1 + g1 R1 + g2 R2,
-        # g1 = -c / Delta, g2 = -c^2 / Delta, Delta = 1 - c^2 sig_e sig_s.
-        D0i = np.linalg.inv(self._D0)
-        D0i = 0.5 * (D0i + D0i.T)
-        U = np.stack([self._E, self._Sv], axis=1)
-        W = np.stack([self._Sv, self._E], axis=1)
-        P, Qm = D0i @ U, W.T @ D0i
-        Gm = W.T @ D0i @ U
-        adjG = np.array([[Gm[1, 1], -Gm[0, 1]], [-Gm[1, 0], Gm[0, 0]]])
-        self._sig = -np.linalg.det(Gm)  # = sig_e sig_s (trace G = 0)
-        R = (D0i, P @ Qm, P @ adjG @ Qm)
-        self._Rst = np.concatenate(R, axis=0)  # (3 * 2N, 2N)
-        Cv = (self._C10, self._C20, self._Sv, self._E)
-        k.gam = [[[float(cp @ Rm @ cq) for cq in Cv] for cp in Cv] for Rm in R]
-        self._Cv = np.stack(Cv)  # (4, 2N)
-        self._phase = np.array([[0.0], [math.pi / 2]])
-        self._CvT = np.ascontiguousarray(self._Cv.T)
-        self._SE = np.stack([self._Sv, self._E])  # (2, 2N): directions scaled by alpha1, alpha2
-        self._C0 = np.stack([self._C10, self._C20])
-        n = self.n_state
-        # Linear functionals of v: U1, dU1, S2, dS2, w1, w2 into the base rows.
-        lin = np.zeros((n, _N_BASE))
-        lin[2 * N : 3 * N, _U1] = e1
-        lin[0:N, _DU1] = e1
-        lin[3 * N : 4 * N, _S2] = s2f
-        lin[N : 2 * N, _DS2] = s2f
-        lin[4 * N, _W1] = 1.0
-        lin[4 * N + 1, _W2] = 1.0
-        self._linT = np.ascontiguousarray(lin.T)
-        self._Mblk = scipy.linalg.block_diag(M1f, M2f)
-        sum4 = np.zeros((4, 4 * N))  # sum4 @ (aM * [du; u]) = [qd1, qd2, qa1, qa2]
-        for j in range(4):
-            sum4[j, j * N : (j + 1) * N] = 1.0
-        self._sum4T = sum4
-        dk = np.zeros((2 * N, n))  # dk @ v = D du + K u
-        dk[:, 0 : 2 * N] = D
-        dk[:, 2 * N : 4 * N] = K
-        self._dkT = dk
-        self._E2T = np.ascontiguousarray(np.stack([self._E, self._Sv]).T)  # e1 Pn0 on u1, s2f X1 on u2
-        self._rep = np.kron(np.eye(2), np.ones((N, 1)))  # (2N, 2): w_i^2 onto the modes of link i
-        self._Qf = np.array([[1.0, 0.0], [-1.0, 1.0]])  # f @ Qf = (tau1 - tau2, tau2), eqs. (3)-(4)
-        # Observation matrix C of eq. (13): piezo (eq. 6) and potentiometers (eq. 7).
-        C = np.zeros((4, n))
-        C[0, 2 * N : 3 * N] = p.sensor_gain1 * m1s.slope_difference(p.sensor_position, p.sensor_length)
-        C[1, 3 * N : 4 * N] = p.sensor_gain2 * m2s.slope_difference(p.sensor_position, p.sensor_length)
-        C[2, 4 * N + 2] = p.sensor_gain3
-        C[3, 4 * N + 3] = p.sensor_gain4
-        C.setflags(write=False)
-        self._C = C
-
-    def _modal_kernel(self) -> PolyKernel:
-        """Kernel of (r_a, r_t, al1, al2, adj S) in the variables (du, u, dth, c, s, g1, g2, Qf)."""
-        N, N2, n = self.n_modes, 2 * self.n_modes, self.n_state
-        X = [Poly.var(i) for i in range(n + 4)]
-        du, u, (w1, w2) = X[:N2], X[N2 : 2 * N2], X[2 * N2 : 2 * N2 + 2]
-        c, s, g1, g2, t1, t2 = X[n - 2 :]
-
-        def dot(vec: NDArray, ps: list) -> Poly | float:
-            out: Poly | float = 0.0
-            for a, p in zip(vec, ps, strict=True):
-                if a != 0.0:
-                    out = out + float(a) * p
-            return out
-
-        aM = [dot(self._Mblk[i], u) for i in range(N2)]
-        qd = [sum((aM[i] * du[i] for i in r), 0.0) for r in (range(N), range(N, N2))]
-        qa = [sum((aM[i] * u[i] for i in r), 0.0) for r in (range(N), range(N, N2))]
-        x = [c, s, dot(self._e1, u[:N]), dot(self._e1, du[:N]), dot(self._s2f, u[N:]), dot(self._s2f, du[N:])]
-        x += [w1, w2, qd[0], qd[1], qa[0], qa[1], g1, g2]
-        Pn0, X1, h1, h2, al1, al2, ow1, ow2, a22, a12, a11 = _kernel_terms(x, self._k)
-        dk = self._dkT
-        r_a = [
-            aM[i] * (ow1 if i < N else ow2)
-            - float(self._E[i]) * Pn0
-            - float(self._Sv[i]) * X1
-            - dot(dk[i, : 2 * N2], du + u)
-            for i in range(N2)
-        ]
-        return PolyKernel([*r_a, t1 - h1, t2 - h2, al1, al2, a22, a12, a11], n + 4)
-
     # ------------------------------------------------------------------ helpers
     @property
     def C(self) -> NDArray[np.float64]:
         """Observation matrix C of eq. (13), (4, n_state): y1, y2 piezo (eq. 6), y3, y4 = a theta (eq. 7)."""
-        return self._C
+        return self.terms.C
 
     @property
     def K(self) -> NDArray[np.float64]:
         """Modal stiffness blockdiag(EI_1 Psi_1, EI_2 Psi_2) (N/m), (2N, 2N), eq. (49)."""
-        return self._K.copy()
+        return self.terms.K.copy()
 
     @property
     def D(self) -> NDArray[np.float64]:
         """Modal Kelvin-Voigt damping blockdiag(c_D I_1 Psi_1, c_D I_2 Psi_2) (N s/m), (2N, 2N)."""
-        return self._Dmp.copy()
+        return self.terms.Dmp.copy()
 
     def _flat(self, v: ArrayLike) -> tuple[NDArray, tuple[int, ...]]:
         v = np.asarray(v)
@@ -323,15 +170,15 @@ class FlexArmModel:
     def _base_t(self, VT: NDArray) -> NDArray:
         """Base quantities of ``_kernel_terms`` (rows) for a transposed batch VT (n, B): (14, B)."""
         N2 = 2 * self.n_modes
-        xT = self._linT @ VT
-        np.cos((VT[-1] - VT[-2]) - self._phase, out=xT[_C : _S + 1])  # cos, sin(th2 - th1)
-        c = xT[_C]
-        aM = self._Mblk @ VT[N2 : 2 * N2]
+        xT = self.terms.linT @ VT
+        np.cos((VT[-1] - VT[-2]) - self.terms.phase, out=xT[B_C : B_S + 1])  # cos, sin(th2 - th1)
+        c = xT[B_C]
+        aM = self.terms.Mblk @ VT[N2 : 2 * N2]
         X = VT[: 2 * N2].reshape(2, N2, -1) * aM[None]
-        xT[_QD1 : _QA2 + 1] = self._sum4T @ X.reshape(2 * N2, -1)
-        g1 = -c / (1.0 - self._sig * c * c)
-        xT[_G1] = g1
-        xT[_G2] = c * g1
+        xT[B_QD1 : B_QA2 + 1] = self.terms.sum4T @ X.reshape(2 * N2, -1)
+        g1 = -c / (1.0 - self.terms.sig * c * c)
+        xT[B_G1] = g1
+        xT[B_G2] = c * g1
         return xT
 
     def _gen_force(self, f: ArrayLike | None, shape: tuple[int, ...], B: int) -> NDArray:
@@ -341,7 +188,7 @@ class FlexArmModel:
         f = np.asarray(f)
         if f.shape[-1:] != (2,):
             raise ValueError(f"f: expected shape (..., 2) or (2,), got {f.shape}")
-        return np.broadcast_to(f @ self._Qf, (*shape, 2)).reshape(B, 2)
+        return np.broadcast_to(f @ self.terms.Qf, (*shape, 2)).reshape(B, 2)
 
     def _external_force_t(self, xT: NDArray, external: External) -> NDArray:
         """Generalized force (n_q, B) of transverse point forces [(link, position m, force N), ...]."""
@@ -360,9 +207,9 @@ class FlexArmModel:
             J[2 * N] = pos
         elif link == 2:
             # r = O2 + x e2 + u2(x) n2: (dr/dq)^T n2 = [cos(th2 - th1) phi1(l1), phi2(x), L1 c + U1 s, x].
-            J[:N] = self._e1[:, None] * xT[_C]
+            J[:N] = self.terms.e1[:, None] * xT[B_C]
             J[N : 2 * N] = self.modes[1].phi(min(pos, self.params.link_length2))[:, None]
-            J[2 * N] = self.L1 * xT[_C] + xT[_U1] * xT[_S]
+            J[2 * N] = self.L1 * xT[B_C] + xT[B_U1] * xT[B_S]
             J[2 * N + 1] = pos
         else:
             raise ValueError(f"link: must be 1 or 2, got {link!r}")
@@ -382,10 +229,14 @@ class FlexArmModel:
         xT = self._base_t(VT)
         out = self._kernel(xT)
         # Modal generalized forces -h_a (eqs. 1-2 projected): w^2 M u - [e1 Pn0; s2f X1] - D du - K u.
-        aM = self._Mblk @ VT[N2 : 2 * N2]
-        r_a = aM * (self._rep @ out[_OW1 : _OW2 + 1]) - self._E2T @ out[_PN0 : _X1 + 1] - self._dkT @ VT
-        r_t = QT - out[_H1 : _H2 + 1]  # eqs. (3)-(4): Q f - h
-        return r_a, r_t, out[_AL1 : _AL2 + 1], out[_ADJ : _ADJ + 3], xT[_G1], xT[_G2]
+        aM = self.terms.Mblk @ VT[N2 : 2 * N2]
+        r_a = (
+            aM * (self.terms.rep @ out[K_OW1 : K_OW2 + 1])
+            - self.terms.E2T @ out[K_PN0 : K_X1 + 1]
+            - self.terms.dkT @ VT
+        )
+        r_t = QT - out[K_H1 : K_H2 + 1]  # eqs. (3)-(4): Q f - h
+        return r_a, r_t, out[K_AL1 : K_AL2 + 1], out[K_ADJ : K_ADJ + 3], xT[B_G1], xT[B_G2]
 
     def _forces_modal(self, VT: NDArray, QT: NDArray) -> tuple[NDArray, ...]:
         """As ``_forces_block`` with the modal coordinates expanded into the kernel (small N, fewer calls)."""
@@ -394,10 +245,10 @@ class FlexArmModel:
         buf = ker.buffer(VT.shape[1], VT.dtype)
         buf[: n - 2] = VT[: n - 2]  # du, u, dtheta
         ic = n - 2
-        np.cos((VT[-1] - VT[-2]) - self._phase, out=buf[ic : ic + 2])  # cos, sin(th2 - th1)
+        np.cos((VT[-1] - VT[-2]) - self.terms.phase, out=buf[ic : ic + 2])  # cos, sin(th2 - th1)
         c = buf[ic]
         t = c * c
-        t *= self._sig
+        t *= self.terms.sig
         t -= 1.0
         np.divide(c, t, out=buf[ic + 2])  # g1 = -c / (1 - sig c^2)
         np.multiply(buf[ic + 2], c, out=buf[ic + 3])  # g2 = c g1
@@ -427,14 +278,14 @@ class FlexArmModel:
             rx = self._external_force_t(self._base_t(VT), external)
             r_a = r_a + rx[:N2]
             r_t = r_t + rx[N2:]
-        P = self._Rst @ r_a  # [D0^-1; R1; R2] r_a
+        P = self.terms.Rst @ r_a  # [D0^-1; R1; R2] r_a
         y = P[:N2] + g1 * P[N2 : 2 * N2] + g2 * P[2 * N2 :]  # Maa^-1 r_a
-        Dr = self._Cv @ y  # [C10, C20, S, E] . Maa^-1 r_a
+        Dr = self.terms.Cv @ y  # [C10, C20, S, E] . Maa^-1 r_a
         b = r_t - (Dr[0:2] + al * Dr[2:4])  # r_theta - M_theta,a Maa^-1 r_a
         idet = 1.0 / (A[0] * A[2] - A[1] * A[1])
         ddth = (A[0:2] * b[0] + A[1:3] * b[1]) * idet  # adj(S) b / det(S)
         kap = np.concatenate([ddth, al * ddth], axis=0)
-        P = self._Rst @ (r_a - self._CvT @ kap)  # Maa^-1 (r_a - M_a,theta ddth)
+        P = self.terms.Rst @ (r_a - self.terms.CvT @ kap)  # Maa^-1 (r_a - M_a,theta ddth)
         dda = P[:N2] + g1 * P[N2 : 2 * N2] + g2 * P[2 * N2 :]
         return np.concatenate([dda, VT[:N2], ddth, VT[2 * N2 : 2 * N2 + 2]], axis=0, out=out)
 
@@ -445,17 +296,17 @@ class FlexArmModel:
         if fast is None:
             self._fk = None
             return None
-        k = self._k
+        k = self.terms.k
         P = fast.pack_constants(
             (k.L1, k.m0_2, k.m1_2, k.J_th1, k.J_th2),
-            self._e1,
-            self._s2f,
-            self._D0,
-            self._C10,
-            self._C20,
-            self._Mblk,
-            self._Dmp,
-            self._K,
+            self.terms.e1,
+            self.terms.s2f,
+            self.terms.D0,
+            self.terms.C10,
+            self.terms.C20,
+            self.terms.Mblk,
+            self.terms.Dmp,
+            self.terms.K,
         )
         self._fk = (fast.rk4_batch, fast.rhs_batch, P)
         return self._fk
@@ -619,20 +470,20 @@ class FlexArmModel:
         B = V.shape[0]
         N, N2 = self.n_modes, 2 * self.n_modes
         xT = self._base_t(np.ascontiguousarray(V.T))
-        Pn0, X1, h1, h2, M11, M12, M22, al1, al2 = _scalar_terms(list(xT), self._k)
-        Msym = np.outer(self._E, self._Sv) + np.outer(self._Sv, self._E)
+        Pn0, X1, h1, h2, M11, M12, M22, al1, al2 = scalar_terms(list(xT), self.terms.k)
+        Msym = np.outer(self.terms.E, self.terms.Sv) + np.outer(self.terms.Sv, self.terms.E)
         M = np.zeros((B, self.n_q, self.n_q), dtype=V.dtype)
-        M[:, :N2, :N2] = self._D0 + xT[_C][:, None, None] * Msym  # modal block, eqs. (1)-(2)
-        col = self._C0 + np.stack([al1, al2], axis=1)[:, :, None] * self._SE
+        M[:, :N2, :N2] = self.terms.D0 + xT[B_C][:, None, None] * Msym  # modal block, eqs. (1)-(2)
+        col = self.terms.C0 + np.stack([al1, al2], axis=1)[:, :, None] * self.terms.SE
         M[:, :N2, N2:] = col.transpose(0, 2, 1)
         M[:, N2:, :N2] = col
         M[:, N2, N2] = M11
         M[:, N2, N2 + 1] = M[:, N2 + 1, N2] = M12
         M[:, N2 + 1, N2 + 1] = M22
-        aM = V[:, N2 : 2 * N2] @ self._Mblk
-        wsq = np.repeat(xT[_W1 : _W2 + 1].T ** 2, N, axis=1)
+        aM = V[:, N2 : 2 * N2] @ self.terms.Mblk
+        wsq = np.repeat(xT[B_W1 : B_W2 + 1].T ** 2, N, axis=1)
         h = np.zeros((B, self.n_q), dtype=V.dtype)
-        h[:, :N2] = -wsq * aM + np.stack([Pn0, X1], axis=1) @ self._E2T.T + V @ self._dkT.T
+        h[:, :N2] = -wsq * aM + np.stack([Pn0, X1], axis=1) @ self.terms.E2T.T + V @ self.terms.dkT.T
         h[:, N2] = h1
         h[:, N2 + 1] = h2
         return M, h
@@ -679,7 +530,7 @@ class FlexArmModel:
         """Strain energy 1/2 sum_i EI_i int u_i''^2 dx = 1/2 u^T K u (J), shape (...)."""
         V, shape = self._flat(v)
         a = V[:, self.idx_u]
-        return 0.5 * np.einsum("bi,ij,bj->b", a, self._K, a).reshape(shape)
+        return 0.5 * np.einsum("bi,ij,bj->b", a, self.terms.K, a).reshape(shape)
 
     def energy(self, v: ArrayLike) -> NDArray:
         """Total mechanical energy, kinetic + strain (J), shape (...). No gravity (horizontal plane)."""
@@ -756,7 +607,7 @@ class FlexArmModel:
     # ------------------------------------------------------------------ outputs
     def observe(self, v: ArrayLike) -> NDArray:
         """Noise-free output y = C v of eq. (13), shape (..., 4)."""
-        return np.asarray(v) @ self._C.T
+        return np.asarray(v) @ self.terms.C.T
 
     def _is_single(self, v: NDArray) -> bool:
         """True for one real float64 state of shape (n_state,), where the per-sample fast paths apply."""
@@ -765,7 +616,7 @@ class FlexArmModel:
     def _tip_deflection_single(self, v: NDArray) -> tuple[float, float]:
         """(u_1(l1), u_2(l2)) of one state as floats (the same dot products as the batched path)."""
         N, i = self.n_modes, 2 * self.n_modes
-        return float(v[i : i + N].dot(self._e1)), float(v[i + N : i + 2 * N].dot(self._e2))
+        return float(v[i : i + N].dot(self.terms.e1)), float(v[i + N : i + 2 * N].dot(self.terms.e2))
 
     def tip_deflection(self, v: ArrayLike) -> NDArray:
         """Beam-end deflections (u_1(l1), u_2(l2)) (m) of eq. (59), shape (..., 2)."""
@@ -774,7 +625,7 @@ class FlexArmModel:
             return np.array(self._tip_deflection_single(v))
         N = self.n_modes
         u = v[..., self.idx_u]
-        return np.stack([u[..., :N] @ self._e1, u[..., N:] @ self._e2], axis=-1)
+        return np.stack([u[..., :N] @ self.terms.e1, u[..., N:] @ self.terms.e2], axis=-1)
 
     def tip_position(self, v: ArrayLike) -> NDArray:
         """Tool-point position (X, Y) (m) of eqs. (57)-(58), shape (..., 2)."""
@@ -838,10 +689,10 @@ class FlexArmModel:
         M = self.mass_matrix(np.zeros(self.n_state))
         N2 = 2 * self.n_modes
         if locked_joints:
-            lam = scipy.linalg.eigh(self._K, M[:N2, :N2], eigvals_only=True)
+            lam = scipy.linalg.eigh(self.terms.K, M[:N2, :N2], eigvals_only=True)
         else:
             K = np.zeros((self.n_q, self.n_q))
-            K[:N2, :N2] = self._K
+            K[:N2, :N2] = self.terms.K
             lam = scipy.linalg.eigh(K, M, eigvals_only=True)[2:]  # drop the two rigid-body zeros
         return np.sqrt(np.maximum(lam, 0.0)) / (2.0 * math.pi)
 
