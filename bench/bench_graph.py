@@ -9,6 +9,7 @@ Prints, for the 3 s paper_collision scenario recorded to a bag:
 - realtime mode: the share of samples whose torque command arrived before the
   next sample (1 - missing / intervals, from the plant's counters in the last
   ground_truth message);
+- the same separate run without the CPU wake-up latency request (``--cpu-latency-us none``);
 - the separate run's CPU time per sample of each process (plant, ukf, smc, recorder) and the
   bound that sets on the wall time per sample (their sum over the cores);
 - the floor of any lockstep loop across three processes on this machine: a ring of
@@ -120,11 +121,20 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         cpu_dir = tmp / "cpu"
-        for label, extra in (("lockstep, separate processes", []), ("lockstep, --compose", ["--compose"])):
+        runs = (
+            ("lockstep, separate processes", []),
+            ("lockstep, separate, no latency", ["--cpu-latency-us", "none"]),
+            ("lockstep, --compose", ["--compose"]),
+        )
+        for label, extra in runs:
             # the separate run also writes each process's CPU time of its spin (FLEXARM_PROFILE=cpu:
             # os.times around it, no profiler), for the bound below
             env_extra = {} if extra else {"FLEXARM_PROFILE_DIR": str(cpu_dir), "FLEXARM_PROFILE": "cpu"}
             rtf, _ = run(extra, tmp / label.replace(" ", "_").replace(",", ""), env_extra=env_extra)
+            if extra[:1] == ["--cpu-latency-us"]:  # the same graph without the launcher's wake-up request
+                print(f"{label:32s} real-time factor {rtf:.2f}  (--cpu-latency-us none: idle CPUs halt)")
+                emit(lockstep_separate_rtf_no_latency_request=rtf)
+                continue
             print(f"{label:32s} real-time factor {rtf:.2f}  (target >= 1 for separate processes)")
             emit(**{"lockstep_separate_rtf" if not extra else "lockstep_compose_rtf": rtf})
             if not extra:  # per sample against the ring floor (issue #13: within 1.5x of it)
