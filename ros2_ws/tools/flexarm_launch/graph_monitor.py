@@ -11,7 +11,9 @@ simulated time against the scenario's duration.
 from __future__ import annotations
 
 import sys
+import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 
@@ -171,10 +173,47 @@ class GraphMonitor:
         res = fut.result()
         return bool(res.success), res.message
 
-    def close(self) -> None:
-        """Destroy the node and shut rclpy down."""
-        self.node.destroy_node()
-        self.rclpy.try_shutdown()
+    def close(self, timeout_s: float | None = None) -> bool:
+        """Destroy the node and shut rclpy down; False if that had not finished after ``timeout_s``.
+
+        By then the launcher has stopped its nodes and printed its summary; a DDS teardown that
+        hangs (a known failure class of participant deletion) must not keep it from exiting, so
+        the caller goes on without it (default :data:`CLOSE_TIMEOUT_S`).
+        """
+
+        def close() -> None:
+            self.node.destroy_node()
+            self.rclpy.try_shutdown()
+
+        return call_bounded(close, CLOSE_TIMEOUT_S if timeout_s is None else timeout_s)
+
+
+#: How long the launcher waits for its own DDS node's teardown at the end (``GraphMonitor.close``).
+CLOSE_TIMEOUT_S = 5.0
+
+
+def call_bounded(fn: Callable[[], Any], timeout_s: float) -> bool:
+    """Run ``fn`` in a daemon thread; True if it returned (or raised) within ``timeout_s`` s.
+
+    An exception of ``fn`` is re-raised here; one that never returns is left behind (a daemon
+    thread does not keep the process alive).
+    """
+    error: list[BaseException] = []
+
+    def run() -> None:
+        try:
+            fn()
+        except BaseException as exc:  # handed to the caller below
+            error.append(exc)
+
+    t = threading.Thread(target=run, name="bounded-call", daemon=True)
+    t.start()
+    t.join(timeout_s)
+    if t.is_alive():
+        return False
+    if error:
+        raise error[0]
+    return True
 
 
 #: Content filter of the launcher's /clock subscription: the first sample of every 0.1 s of

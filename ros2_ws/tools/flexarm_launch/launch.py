@@ -59,7 +59,7 @@ from flexarm_sim.realtime import (
     plan_loop_cpu,
 )
 
-from flexarm_launch.graph_monitor import GraphMonitor, Progress, graph_needs
+from flexarm_launch.graph_monitor import CLOSE_TIMEOUT_S, GraphMonitor, Progress, graph_needs
 from flexarm_launch.node_params import node_parameters, resolve_scenario, write_params_file
 from flexarm_launch.preflight import PreflightError, check_parameters
 from flexarm_launch.processes import ProcessGroup
@@ -399,8 +399,12 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
     finally:
         sig.stopping = True
         group.stop_all(order=stop_order)
-        if mon is not None:
-            mon.close()
+        if mon is not None and not mon.close():
+            print(
+                f"flexarm launch: the launcher's DDS node had not shut down after {CLOSE_TIMEOUT_S:.0f} s "
+                "(the nodes are stopped, the summary above is complete): exiting without it",
+                file=sys.stderr,
+            )
         if launcher_cpus is not None:  # this process's CPUs as they were (launch.run called in-process)
             move_process(os.getpid(), launcher_cpus)
         wakeup.release()
