@@ -173,6 +173,38 @@ def wait_for(cond, timeout: float, what: str, proc: subprocess.Popen | None = No
 NODE_NAMES = ("flexarm_tools.recorder", "/ukf", "/smc", "/plant")
 
 
+def survivors(pids: list[int], log_dir: Path) -> str:
+    """What each process still alive is doing: its threads' state and kernel wait, its log's tail.
+
+    A failure message to debug from (a child that outlived the launcher once in CI, not since).
+    """
+    out = []
+    for pid in pids:
+        if not alive(pid):
+            continue
+        lines = [f"pid {pid}: {cmdline(pid)}"]
+        try:
+            tids = sorted(os.listdir(f"/proc/{pid}/task"))
+        except OSError:
+            tids = []
+        for tid in tids:
+            info = []
+            for name in ("comm", "wchan", "stat"):
+                try:
+                    with open(f"/proc/{pid}/task/{tid}/{name}", encoding="ascii", errors="replace") as f:
+                        text = f.read().strip()
+                except OSError:
+                    continue
+                info.append(text.rsplit(")", 1)[1].split()[0] if name == "stat" else text)
+            lines.append(f"  thread {tid}: " + " ".join(info))
+        comm = cmdline(pid)
+        for log in sorted(log_dir.glob("*.log")) if log_dir.is_dir() else []:
+            if log.stem in comm:
+                lines.append(f"  {log.name} (tail): " + log.read_text(errors="replace")[-1500:])
+        out.append("\n".join(lines))
+    return "\n".join(out)
+
+
 def start_recording(procs: Procs, tmp_path: Path, *extra: object) -> tuple[subprocess.Popen, Path, list[int]]:
     """Launch a lockstep run with --record; wait until its 4 children run and the bag has data."""
     bag_dir = tmp_path / "bag"
@@ -247,7 +279,7 @@ def test_sigkill_of_the_launcher_kills_every_child_and_bag_recovers(procs: Procs
     launcher, bag_dir, kids = start_recording(procs, tmp_path)
     os.kill(launcher.pid, signal.SIGKILL)
     launcher.wait(timeout=5)
-    assert gone_within(kids, 5.0) == [], [cmdline(p) for p in kids]
+    assert gone_within(kids, 5.0) == [], survivors(kids, bag_dir.parent / "bag.logs")
     res = subprocess.run(
         [sys.executable, FLEXARM, "info", "--recover", bag_dir], capture_output=True, text=True, timeout=60
     )
