@@ -31,7 +31,34 @@ __all__ = [
 #: acknowledgements (:meth:`DataPublisher.destroy`). rclpy shuts its context down from a signal
 #: thread of its own, so the main thread can reach ``destroy`` while the context is still valid,
 #: and readers in processes that the same signal ends (a launcher's children) never acknowledge.
-STOP_SIGNALLED = threading.Event()
+STOP_SIGNALLED: _StopFlag  # defined below
+
+
+class _StopFlag:
+    """``set()`` / ``is_set()`` like a ``threading.Event``, without its lock (nobody waits on it).
+
+    The stop handler sets it from a signal handler, which may interrupt itself: a
+    ``threading.Event.set()`` takes a lock, and a second SIGINT arriving inside the first
+    handler's ``set()`` ran the handler again, which waited for that lock forever (a node that
+    outlived its SIGKILLed launcher, all threads in futex waits; py-spy showed ``_set_stop``
+    nested four times in ``Event.set``). A plain attribute store cannot block.
+    """
+
+    __slots__ = ("_flag",)
+
+    def __init__(self) -> None:
+        self._flag = False
+
+    def set(self) -> None:
+        """Mark the process as stopping (safe in a signal handler, also re-entered)."""
+        self._flag = True
+
+    def is_set(self) -> bool:
+        """True once a stop signal arrived."""
+        return self._flag
+
+
+STOP_SIGNALLED = _StopFlag()
 
 
 def make_executor(kind: str = "events") -> Any:
