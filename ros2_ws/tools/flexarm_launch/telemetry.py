@@ -12,7 +12,8 @@ them to a **telemetry process** (``--telemetry process``, the default):
 
 * each node publisher of a contract topic in the container is replaced by a
   :class:`LinkPublisher` (same ``topic_name``, ``msg_type``, ``qos_profile``): its ``publish``
-  serializes the message (``rclpy.serialization``, the one conversion left in the loop) and
+  serializes the message (``cdr_encoder``: the one conversion left in the loop; rclpy's
+  ``serialize_message`` for a type it does not write) and
   appends the CDR bytes, framed, to a buffer that :meth:`TelemetryLink.flush` writes to a pipe
   once per cycle (one system call);
 * the telemetry process (``python -m flexarm_launch.telemetry``, node ``telemetry`` in the
@@ -104,9 +105,11 @@ class LinkPublisher:
     """Stands in for a node's publisher in the container: ``publish`` serializes and hands over."""
 
     def __init__(self, link: Any, index: int, original: Any) -> None:
-        from rclpy.serialization import serialize_message
+        from flexarm_launch.cdr_encoder import serializer
 
-        self._link, self._index, self._serialize = link, index, serialize_message
+        self._link, self._index = link, index
+        # the compiled CDR encoder of the type (3-10x rclpy's serialize_message), else rclpy's
+        self._serialize, self.serializer = serializer(original.msg_type)
         self.topic_name = original.topic_name
         self.msg_type = original.msg_type
         self.qos_profile = original.qos_profile
