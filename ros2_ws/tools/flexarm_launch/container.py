@@ -203,8 +203,14 @@ class LoopContainer:
 
     # ------------------------------------------------------------------ the run
     def run(self, executor: Any, alive: Any) -> None:
-        """All samples k = 0..K (or until the range check, a fault or shutdown)."""
+        """All samples k = 0..K (or until the range check, a fault or shutdown).
+
+        ``alive()`` (``node_process.running``: rclpy up, no stop signal) is asked every
+        :data:`SPIN_EVERY` cycles, with the executor's run; in between, only the stop signals'
+        flag, which takes no lock (``rclpy.ok()`` takes one: 2-3 % of a lockstep cycle).
+        """
         from flexarm_sim.hardware import DriverError
+        from flexarm_sim.node_process import STOP_SIGNALLED
         from rclpy.executors import ExternalShutdownException
 
         # A driver with a clock of its own paces the loop itself (its read waits for the next
@@ -218,7 +224,8 @@ class LoopContainer:
         gc.freeze()
         sched = Schedule(self.dt_ns, spin_ns=self.spin_ns)
         try:
-            while k <= self.last_k and alive() and not self.plant.halted and not self.plant.done:
+            stopped = STOP_SIGNALLED.is_set
+            while k <= self.last_k and not stopped() and not self.plant.halted and not self.plant.done:
                 if realtime:
                     late = sched.sleep_until(sched.due(j))
                     if late >= self.dt_ns:
@@ -235,6 +242,8 @@ class LoopContainer:
                     self.cycle(k)
                 k += 1
                 if k % SPIN_EVERY == 0:  # services, timers: between cycles, in the same thread
+                    if not alive():
+                        break
                     try:
                         executor.spin_once(timeout_sec=0)
                     except ExternalShutdownException:  # SIGINT/SIGTERM: a clean stop
