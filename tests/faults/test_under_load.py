@@ -286,8 +286,18 @@ def test_lockstep_recording_survives_a_recorder_paused_to_the_end(procs: Procs, 
         env=env,
         log="launcher.log",
     )
+    plant_log = tmp_path / "bag.logs" / "composed.log"
+
+    def at_the_end() -> bool:
+        # the launcher's progress (a best-effort /clock reader) can miss the last samples while the
+        # writers wait for the recorder (CI once: progress stuck at 6.8 s, the plant done at 7.0 s,
+        # the pause never lifted); the plant's own "done" line says it too
+        last = f"done: samples 0..{round(duration / 0.001)}"
+        done = plant_log.exists() and last in plant_log.read_text(errors="replace")
+        return done or _sim_time(launcher) >= duration - 0.1
+
     try:
-        wait_for(lambda: _sim_time(launcher) >= duration - 0.1, 300, "the run to reach its end", launcher)
+        wait_for(at_the_end, 300, "the run to reach its end", launcher)
     finally:
         pause.unlink()
     rc = launcher.wait(timeout=300)
