@@ -42,6 +42,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import shutil
 import signal
 import sys
@@ -348,6 +349,12 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
                     )
                     break
         wall = time.monotonic() - t_wall0
+        if sim and plant.poll() == 0:
+            # the progress reader is best effort, depth 1: it can miss the last samples (CI once:
+            # 6.8 s of a 7 s run, the writers waiting for a paused recorder); the plant's own count
+            k_done = samples_done(plant.log_tail(400))
+            if k_done is not None:
+                mon.sim_time = max(mon.sim_time, k_done * float(sc["dt"]))
         # the recorder took everything (the container's own finishes its bag when it exits)
         settle_recording(status_file if record_dir and not in_process else None, mon.spin)
         progress.update(mon.sim_time, final=True)
@@ -466,6 +473,19 @@ def range_stop_reason(log_text: str, log_path: Any = None) -> str:
             return line[i:].strip()
     where = f" in {log_path}" if log_path is not None else ""
     return f"{RANGE_MARKER} (exit code {PLANT_EXIT_OUT_OF_RANGE}; no '{RANGE_MARKER}' line{where})"
+
+
+def samples_done(log_text: str) -> int | None:
+    """The last sample k the plant's log says it finished; None without such a line.
+
+    The plant's ``done: samples 0..K`` (separate or composed), the container's
+    ``container finished: N samples`` (k = N - 1).
+    """
+    found = re.findall(r"done: samples 0\.\.(\d+)|container finished: (\d+) samples", log_text)
+    if not found:
+        return None
+    k, n = found[-1]
+    return int(k) if k else int(n) - 1
 
 
 def _died(child: Any) -> int:

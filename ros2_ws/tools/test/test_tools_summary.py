@@ -390,6 +390,20 @@ def test_range_stop_reason_from_the_plant_log() -> None:
     assert fallback.startswith("out of range:") and "/tmp/x/plant.log" in fallback
 
 
+def test_samples_done_from_the_plant_log() -> None:
+    """What the launcher's summary takes when its best-effort progress reader missed the last samples."""
+    log = (
+        "[INFO] [1.0] [flexarm.plant]: lockstep, dt = 0.001 s, K = 7000 samples\n"
+        "[INFO] [8.9] [flexarm.plant]: done: samples 0..7000 in 21.991 s wall (318 samples/s); "
+        "commands rejected 0\n"
+        "[INFO] [9.0] [flexarm.ukf]: counters: samples 7001\n"
+    )
+    assert launch.samples_done(log) == 7000
+    container = "[INFO] [2.1] [flexarm.plant]: container finished: 3001 samples\n"
+    assert launch.samples_done(container) == 3000
+    assert launch.samples_done("[INFO] [1.0] [flexarm.plant]: started\n") is None
+
+
 def _event_msg(t_s: float) -> SimpleNamespace:
     sec = int(t_s)
     return SimpleNamespace(
