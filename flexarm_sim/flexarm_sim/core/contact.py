@@ -38,201 +38,20 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .link_shape import LinkShape
 from .model import External, FlexArmModel
-from .modes import ModeSet
-from .params import ParameterError
+from .obstacle import Contact, ContactResult, Obstacle, finite_number
 
 __all__ = ["Contact", "ContactModel", "ContactPlan", "ContactResult", "Obstacle"]
 
 #: Newton steps on the closest point stop below this step (m).
 _X_TOL = 1e-11
 _MAX_ITER = 60
-
-
-def finite_number(name: str, value: object) -> float:
-    """``value`` as a finite float; ParameterError (a ValueError) with ``.key = name`` otherwise.
-
-    Bools are not numbers.
-    """
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise ParameterError(name, f"must be a number, got {value!r}")
-    x = float(value)
-    if not math.isfinite(x):
-        raise ParameterError(name, f"must be finite, got {value!r}")
-    return x
-
-
-@dataclass(frozen=True)
-class Obstacle:
-    """A fixed round post in the arm's plane with a Hunt-Crossley contact law.
-
-    Attributes
-    ----------
-    x, y : float
-        Centre of the post in the base frame O1XY (m).
-    radius : float
-        Post radius R (m), > 0. Default 0.01 (a 20 mm post).
-    stiffness : float
-        k of F = k delta^n + lambda delta^n delta_dot (N/m^n, N/m^1.5 for n = 1.5), > 0.
-        Default 2e5 N/m^1.5: 6.3 N at 1 mm, 18 N at 2 mm, 33 N at 3 mm of penetration. As a
-        Hertz constant k = (4/3) E* sqrt(R) with R = 1 cm it is E* = 1.5 MPa, a soft rubber
-        sleeve (E ~ 1 MPa, Shore A ~ 35). The link's effective mass at a point is a few
-        hundredths to a few tenths of a kg, so the paper's speeds (<~ 0.5 m/s) stop within
-        a few mm (delta_max = (5 m_eff v^2 / 4 k)^(2/5): 2.9 mm at 0.3 kg and 0.5 m/s),
-        i.e. inside a few mm of rubber on a rigid post.
-    damping : float
-        lambda (N s/m^(n+1), N s/m^2.5 for n = 1.5), >= 0 (0: elastic, energy-conserving contact).
-        Default 3e5 = alpha k with alpha = lambda / k = 1.5 s/m. Hunt-Crossley (Marhefka-Orin
-        lambda = (3/2) alpha_MO k, alpha_MO = (1 - e) / v_in) gives alpha = 3 (1 - e) / (2 v_in),
-        i.e. a restitution e = 1 - (2/3) alpha v_in = 0.9 at 0.1 m/s, 0.7 at 0.3 m/s, 0.5 at
-        0.5 m/s: rubber's range at these speeds.
-    exponent : float
-        n, >= 1 (default 1.5, Hertzian; n < 1 would make dF/d(delta) infinite at first touch).
-    """
-
-    x: float
-    y: float
-    radius: float = 0.01
-    stiffness: float = 2.0e5
-    damping: float = 3.0e5
-    exponent: float = 1.5
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            object.__setattr__(self, f.name, finite_number(f.name, getattr(self, f.name)))
-        if self.radius <= 0.0:
-            raise ParameterError("radius", f"must be > 0, got {self.radius:g}")
-        if self.stiffness <= 0.0:
-            raise ParameterError("stiffness", f"must be > 0, got {self.stiffness:g}")
-        if self.damping < 0.0:
-            raise ParameterError("damping", f"must be >= 0, got {self.damping:g}")
-        if self.exponent < 1.0:
-            raise ParameterError("exponent", f"must be >= 1, got {self.exponent:g}")
-
-    def normal_force(self, penetration: float, rate: float) -> float:
-        """Hunt-Crossley force (N) at penetration delta (m) and rate delta_dot (m/s); 0 if delta <= 0."""
-        if not penetration > 0.0:
-            return 0.0
-        dn = penetration**self.exponent
-        return max(0.0, dn * (self.stiffness + self.damping * rate))  # F >= 0: no tensile force
-
-    def potential(self, penetration: float) -> float:
-        """Elastic energy k delta^(n+1) / (n+1) (J) stored at penetration delta (m); 0 if delta <= 0."""
-        if not penetration > 0.0:
-            return 0.0
-        n = self.exponent
-        return self.stiffness * penetration ** (n + 1.0) / (n + 1.0)
-
-
-@dataclass(frozen=True)
-class Contact:
-    """One post touching one link (penetration > 0).
-
-    obstacle : index into ``ContactModel.obstacles``; link : 1 or 2; x : closest material point,
-    m from that link's hub (x > l_i: on the tip unit; x = L_2: the tool point); penetration
-    delta (m) and its rate (m/s, > 0 approaching); force : normal force F >= 0 (N); point : the
-    contact point r(x) (m, base frame); normal : unit normal n^ from the post to the arm.
-    """
-
-    obstacle: int
-    link: int
-    x: float
-    penetration: float
-    penetration_rate: float
-    force: float
-    point: tuple[float, float]
-    normal: tuple[float, float]
-
-
-@dataclass(frozen=True)
-class ContactResult:
-    """Contact state at one arm state v.
-
-    force : total normal force sum F (N), 0.0 without contact; contacts : the touching pairs;
-    generalized : generalized contact force g (n_q,) on q = (u1, u2, theta1, theta2) (N, N m),
-    read-only; energy : elastic energy stored in the contacts, sum k delta^(n+1) / (n+1) (J).
-    """
-
-    force: float
-    contacts: tuple[Contact, ...]
-    generalized: NDArray[np.float64]
-    energy: float
-
-
-class _Link:
-    """Geometry of one link: grid tables and exact scalar mode evaluation (phi, phi', phi'')."""
-
-    def __init__(self, mset: ModeSet, reach: float, half_thickness: float, n_grid: int) -> None:
-        self.l = mset.length
-        self.L = float(reach)
-        self.half = float(half_thickness)
-        h = self.l / n_grid
-        n_tip = max(1, math.ceil((self.L - self.l) / h - 1e-9))
-        xs = np.concatenate(
-            [np.linspace(0.0, self.l, n_grid + 1), np.linspace(self.l, self.L, n_tip + 1)[1:]]
-        )
-        self.xs = xs
-        self.xsl = xs.tolist()
-        self.last = len(xs) - 1
-        tab = mset.phi(np.minimum(xs, self.l))  # tip unit: u(l) held
-        self.tab = np.ascontiguousarray(tab)
-        self.tip = np.array(mset.tip)
-        self._tipl = self.tip.tolist()
-        # phi = G e^y + B e^-y + S (-cos y + sigma sin y), y = beta x (modes.py, eq. 8), with the
-        # coefficients rebuilt from the public ModeSet data and checked against phi(l).
-        z = np.asarray(mset.beta_l)
-        em = np.exp(-z)
-        log1ms = (-z + np.log1p(-2.0 * np.cos(z) * em / (1.0 + em * em))) - (
-            z - math.log(2.0) + np.log1p(em * em - 2.0 * np.cos(z) * em)
-        )
-        sig = np.asarray(mset.sigma)
-        raw_l = 0.5 * np.exp(log1ms + z) + 0.5 * (2.0 - np.exp(log1ms)) * em - np.cos(z) + sig * np.sin(z)
-        S = self.tip / raw_l
-        self._coef = [
-            (float(b), float(g), float(bb), float(s), float(sg))
-            for b, g, bb, s, sg in zip(
-                mset.beta,
-                0.5 * S * np.exp(log1ms),
-                0.5 * S * (2.0 - np.exp(log1ms)),
-                S,
-                sig,
-                strict=True,
-            )
-        ]
-        # Bound of |phi_k| over [0, l] (deflection bound of ``near``): dense max + the
-        # worst excess between samples, h^2 / 8 max |phi''|, with a factor 1.5 of safety.
-        xd = np.linspace(0.0, self.l, 2001)
-        hd = xd[1] - xd[0]
-        self.phimax = (
-            np.abs(mset.phi(xd)).max(axis=0) + hd * hd / 8.0 * np.abs(mset.phi(xd, 2)).max(axis=0) * 1.5
-        )
-
-    def eval(self, x: float, u: list[float]) -> tuple[float, float, float, list[float] | None]:
-        """u(x), u'(x), u''(x) (m, -, 1/m) and phi(x) (N values; None on the tip unit x >= l: phi(l)).
-
-        u : modal displacements of the link as a list (plain floats: cheaper than numpy here).
-        """
-        if x >= self.l:
-            return sum(t * a for t, a in zip(self._tipl, u, strict=True)), 0.0, 0.0, None
-        p0 = []
-        d0 = d1 = d2 = 0.0
-        for (b, G, B, S, sg), ui in zip(self._coef, u, strict=True):
-            y = b * x
-            ey = math.exp(y)
-            gp = G * ey
-            bm = B / ey
-            cy, sy = math.cos(y), math.sin(y)
-            ph = gp + bm + S * (sg * sy - cy)
-            p0.append(ph)
-            d0 += ui * ph
-            d1 += ui * b * (gp - bm + S * (sy + sg * cy))
-            d2 += ui * b * b * (gp + bm + S * (cy - sg * sy))
-        return d0, d1, d2, p0
 
 
 @dataclass(frozen=True)
@@ -312,8 +131,8 @@ class ContactModel:
         N = model.n_modes
         self._N = N
         self._links = (
-            _Link(model.modes[0], model.L1, 0.5 * p.beam_thickness1, int(n_grid)),
-            _Link(model.modes[1], model.L2, 0.5 * p.beam_thickness2, int(n_grid)),
+            LinkShape(model.modes[0], model.L1, 0.5 * p.beam_thickness1, int(n_grid)),
+            LinkShape(model.modes[1], model.L2, 0.5 * p.beam_thickness2, int(n_grid)),
         )
         for i, ob in enumerate(obs):
             if math.hypot(ob.x, ob.y) <= ob.radius + self._links[0].half:

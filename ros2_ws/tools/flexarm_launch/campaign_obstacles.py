@@ -71,7 +71,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from flexarm_sim.core.contact import finite_number
+from flexarm_sim.core.obstacle import finite_number
 
 #: Below this normal speed (m/s) of the chosen point a post would be grazed, not run into.
 MIN_NORMAL_SPEED = 1e-3
