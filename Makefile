@@ -9,8 +9,11 @@ export ROS_DOMAIN_ID ?= 42
 OUT ?= out
 TEST_DIRS := flexarm_sim/test flexarm_estimator/test flexarm_controller/test ros2_ws/tools/test tests
 PYTEST_ARGS ?=
+# The pure-core tests (no rclpy node in the process): model, filter, detectors, controller.
+CORE_TESTS := $(wildcard flexarm_sim/test/test_core_*.py) flexarm_estimator/test flexarm_controller/test \
+	--ignore=flexarm_estimator/test/test_ukf_node.py --ignore=flexarm_controller/test/test_smc_node.py
 
-.PHONY: setup demo test lint format bench bench-campaign clean distclean
+.PHONY: setup demo test test-blas lint format bench bench-campaign clean distclean
 
 setup:            ## venv + pinned deps + CMake fix + colcon build (idempotent)
 	bash scripts/setup.sh
@@ -23,6 +26,11 @@ demo: setup       ## the main job: paper collision scenario, recorded and plotte
 test: setup       ## lint + the whole test suite
 	$(ACT) && ruff check . && ruff format --check .
 	$(ACT) && python -m pytest $(TEST_DIRS) $(PYTEST_ARGS)
+
+test-blas: setup  ## the pure-core tests again under another OpenBLAS kernel (OPENBLAS_CORETYPE; CI runs it)
+	$(ACT) && kernel=$${OPENBLAS_CORETYPE:-$$(python scripts/blas_kernel.py --other)} && \
+	  echo "[test-blas] native kernel $$(python scripts/blas_kernel.py), testing under $$kernel" && \
+	  OPENBLAS_CORETYPE=$$kernel python -m pytest $(CORE_TESTS) $(PYTEST_ARGS)
 
 lint: setup
 	$(ACT) && ruff check . && ruff format --check .

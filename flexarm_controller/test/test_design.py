@@ -43,6 +43,19 @@ def hamiltonian_care(A, B, Q):
     return np.linalg.solve(U1.T, U2.T).T
 
 
+def care_residual(A, B, Q, P):
+    """R(P) = A^T P + P A - P B B^T P + Q (eq. 47 with R = I) and its backward error.
+
+    The backward error is ||R(P)||_F over the sum of the norms of the four terms (Higham's
+    normwise measure): a backward-stable solver leaves it at a small multiple of the unit
+    roundoff whatever the BLAS kernel.
+    """
+    R = A.T @ P + P @ A - P @ B @ B.T @ P + Q
+    fro = np.linalg.norm
+    scale = 2.0 * fro(A) * fro(P) + fro(B) ** 2 * fro(P) ** 2 + fro(Q)
+    return R, fro(R) / scale
+
+
 def test_model_lengths_and_paper_angles(model, start_angles):
     assert model.L1 == pytest.approx(0.34) and model.L2 == pytest.approx(0.29)
     np.testing.assert_allclose(start_angles, [0.60, -0.72], atol=0.01)
@@ -101,13 +114,28 @@ def test_riccati_solution(model, start_angles, linearization):
     eig = np.linalg.eigvalsh(d.P)
     assert eig.min() >= -1e-9 * eig.max()  # positive semi-definite
     assert d.riccati_residual() < 1e-8  # eq. (47)
-    # scipy's solver and an independent Hamiltonian-subspace solution agree with python-control's
+    # scipy's solver (the same Schur method with balancing) agrees with python-control's
     P_scipy = scipy.linalg.solve_continuous_are(d.A, d.B, d.Q, np.eye(2))
-    P_ham = hamiltonian_care(d.A, d.B, d.Q)
     scale = np.abs(d.P).max()
     assert np.abs(P_scipy - d.P).max() < 1e-8 * scale
-    # P spans ten decades (1e1 .. 1e11): the plain Schur-vector solution is good to ~1e-4 of max |P|
-    assert np.abs(P_ham - d.P).max() < 1e-3 * scale
+    # An independent solution from the Hamiltonian's stable subspace, unbalanced. P spans ten
+    # decades (eigenvalues 1e0 .. 1e11) and cond(U1) is ~1e11, so its forward error depends on
+    # the rounding of the BLAS kernel (1e-4 .. 4e-3 of max |P| measured across OpenBLAS's
+    # Haswell, Zen, SandyBridge, Prescott kernels): no fixed tolerance on P_ham - P is right on
+    # every CPU. What holds everywhere is the problem's own perturbation theory: (i) P_ham
+    # solves (47) to rounding (backward error), and (ii) its difference from P is, to first
+    # order, the response of the closed-loop Lyapunov operator to its residual,
+    # Acl^T dP + dP Acl = R(P_ham) with Acl = A - B S. A P that were wrong by more than the
+    # remainder would show in (ii).
+    P_ham = hamiltonian_care(d.A, d.B, d.Q)
+    eps = np.finfo(float).eps
+    R_ham, backward_ham = care_residual(d.A, d.B, d.Q, P_ham)
+    _, backward = care_residual(d.A, d.B, d.Q, d.P)
+    assert backward < 100 * eps and backward_ham < 100 * eps
+    A_cl = d.A - d.B @ d.B.T @ d.P
+    dP = scipy.linalg.solve_continuous_lyapunov(A_cl.T, R_ham)  # A_cl^T X + X A_cl = R(P_ham)
+    first_order_remainder = np.linalg.norm((P_ham - d.P) - dP)
+    assert first_order_remainder <= 0.05 * np.linalg.norm(dP) + 1e-12 * np.linalg.norm(d.P)
     K, _, _ = control.lqr(d.A, d.B, d.Q, np.eye(2))
     np.testing.assert_allclose(d.S, np.asarray(K), rtol=1e-8, atol=1e-10 * np.abs(d.S).max())
     # S = B^T P (46); S B_e positive definite, so F > 0 satisfies (51)

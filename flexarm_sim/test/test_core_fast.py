@@ -81,9 +81,20 @@ def test_rhs_equals_dense_solve_and_numpy_path(model):
     blocks = numpy_path(m, "rhs", V, f)
     assert rel(fast, dense) <= TOL
     assert rel(fast, blocks) <= TOL
-    # Also per block: modal and joint accelerations separately (different scales).
-    for idx in (m.idx_du, m.idx_dtheta):
-        assert rel(fast[:, idx], dense[:, idx]) <= TOL
+    # Per component (the joint accelerations are 10-100x smaller than the modal ones, so a
+    # normwise error of the whole solution shows as 1e-12 of theirs, depending on the BLAS
+    # kernel): each acceleration within the componentwise forward-error bound of a
+    # backward-stable solve of M ddq = r (Skeel; Higham, Accuracy and Stability, 7.2),
+    # |d ddq| <= n_q eps |M^-1| (|M| |ddq| + |r|); 0.04-0.21 of it measured on OpenBLAS's
+    # native, SandyBridge and Prescott kernels.
+    M, h = m._dense(V)
+    r = -h
+    r[:, 2 * m.n_modes :] += m._gen_force(f, (len(V),), len(V))
+    ddq = np.concatenate([dense[:, m.idx_du], dense[:, m.idx_dtheta]], axis=1)
+    got = np.concatenate([fast[:, m.idx_du], fast[:, m.idx_dtheta]], axis=1)
+    size = np.einsum("bij,bj->bi", np.abs(M), np.abs(ddq)) + np.abs(r)
+    bound = m.n_q * np.finfo(float).eps * np.einsum("bij,bj->bi", np.abs(np.linalg.inv(M)), size)
+    assert np.all(np.abs(got - ddq) <= bound)
     # The velocity rows are copied exactly (dv/dt = [ddu, du, ddth, dth], eq. 11).
     np.testing.assert_array_equal(fast[:, m.idx_u], V[:, m.idx_du])
     np.testing.assert_array_equal(fast[:, m.idx_theta], V[:, m.idx_dtheta])

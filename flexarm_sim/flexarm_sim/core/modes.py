@@ -88,8 +88,12 @@ class ModeSet:
         self.tip = self.phi(self.length)
         self.integral = self._wq @ p0
         self.moment = (self._wq * self._xq) @ p0
-        self.gram = (p0 * self._wq[:, None]).T @ p0
-        self.psi = (p2 * self._wq[:, None]).T @ p2
+        # Symmetric by construction, symmetrised exactly: a BLAS product A^T B is not bitwise
+        # symmetric on every kernel, and M(q), K, D built from these must be (eigvalsh, Cholesky).
+        gram = (p0 * self._wq[:, None]).T @ p0
+        psi = (p2 * self._wq[:, None]).T @ p2
+        self.gram = 0.5 * (gram + gram.T)
+        self.psi = 0.5 * (psi + psi.T)
         for arr in (self.beta_l, self.beta, self.sigma, self.tip, self.integral, self.moment):
             arr.setflags(write=False)
         self.gram.setflags(write=False)
