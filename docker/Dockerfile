@@ -30,6 +30,7 @@ RUN pip3 install --no-cache-dir --break-system-packages \
         numba==0.68.1 \
         llvmlite==0.50.0 \
         control==0.10.2 \
+        quadprog==0.1.14 \
         sympy==1.14.0 \
         mpmath==1.3.0 \
         mcap==1.6.0 \

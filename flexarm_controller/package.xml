@@ -14,6 +14,7 @@
   <exec_depend>flexarm_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <!-- quadprog (PyPI, ros2_ws/constraints.txt; no rosdep key): the QP of the budgeted stop, core/stop.py -->
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

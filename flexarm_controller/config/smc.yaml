@@ -137,7 +137,39 @@
     # the bound is far above it (measured: a filter that lost track runs to 1e4-1e5 within 50 ms).
     nis_bound: 1.0e+4          # -: (d) NIS of the estimate above this ...
     nis_time: 0.1              # s: ... on every sample for longer than this (or the estimate not finite)
-    # (d1, d2) N m s/rad of the damped stop (> 0), vector scaled at torque_limit: time constants
-    # J/d ~ 20 ms (joint 1, ~0.1 kg m^2 about O1) and ~40 ms (joint 2, ~0.04 kg m^2 about O2); measured on
-    # the link-2 0.5 N s hit: the tool ends 0.22 m from the hit inside the reach (2, 0.4): 0.26 m).
-    stop_damping: [5.0, 1.0]
+    # (d1, d2) N m s/rad of the damped stop (> 0), vector scaled at torque_limit. With stop_method budget
+    # it follows the stop's plan (which brings the arm to rest within deflection_budget), and it is the
+    # whole stop only when the estimate is lost (rule d): then nothing better than passive damping of
+    # the joint rates is safe, and its gains set the bending. Measured from full line speed (t = 1.0 s,
+    # N = 6 truth, E +-6 %, tip masses +-10 %): (5, 1) bends beam 1 by 8.9 % (tool coasts 48 mm),
+    # (2, 0.5) 6.9 % (77 mm), (1, 0.25) 5.2 % (156 mm), (0.5, 0.12) 3.4 % (325 mm); (0.7, 0.18) keeps
+    # it under 5 % at the price of ~0.25 m of coasting. Time constants J/d ~ 0.15 s (joint 1) and 0.2 s.
+    stop_damping: [0.7, 0.18]
+    # --- stops within a deflection budget (beyond the paper; core/stop.py, issue #23) ---
+    # "budget": the suspend (collision or request), the retract, the compliant reaction and the safety
+    # stop brake by a deflection-constrained optimal stop: one QP on the model linearised at the arm's
+    # configuration (torque blocks over stop_horizon, tool error to the target as objective, |u_i| <=
+    # (1 - stop_model_margin) x deflection_budget x l_i as constraint), followed with the hold LQR's gain,
+    # then the usual law. "torque_limit": the law at once (the hold LQR or the damped stop brake at the
+    # torque limit; before issue #23): a suspend from full line speed bends beam 1 by 12-16 %.
+    stop_method: "budget"
+    # max |u_i| / l_i of both beams (the small-deflection range of eqs. 1-2 is ~5 %, design.md)
+    deflection_budget: 0.05
+    # the plan uses (1 - margin) of the budget; the rest is for the modes the filter's model lacks and its
+    # parameter error (measured: a 4 % plan is 4.0-4.1 % on the filter's own model, up to 4.8 % on an N = 6
+    # truth with E +-6 % and tip masses +-10 %)
+    stop_model_margin: 0.25
+    stop_horizon: 0.6          # s: the plan's length (from full line speed the tool is back within 2 mm by ~0.3 s)
+    stop_block: 0.02           # s: the plan's torque is constant over blocks this long (30 blocks: 60 QP variables)
+    # After a collision the estimate's beam states carry the impact for 20-30 ms (measured on an N = 6
+    # truth: 2.7 m/s of estimated tip rate 10 ms after a 0.1 N s hit on link 1 where the beam had 0.4): the
+    # arm coasts this long (s) on the command it had (held, open loop) before its stop is planned from the
+    # settled estimate. A plan from the unsettled estimate, or the tracking law fed with it (+-20 N m),
+    # bent the beams past 5 % after hits that alone stay at 3-4 % (measured; 10 and 20 ms: too short).
+    stop_coast_time: 0.03
+    # receding horizon: the stop is planned again from the estimate this often (s) until stop_horizon has
+    # passed (each plan starts from the estimate, so the filter model's error does not accumulate); 0: once
+    stop_replan_period: 0.02
+    # A commanded suspend at this time after the first sample (s; < 0: never): the set_suspend service's
+    # request at that sample, deterministic in lockstep (scenario key suspend_at).
+    suspend_at: -1.0

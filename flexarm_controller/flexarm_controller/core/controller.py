@@ -5,8 +5,9 @@
 ``TipController.step(t, v_hat, nis)`` is the whole per-sample computation; the ROS
 node only moves messages. Time is the sample time t_k of the estimate (s).
 Beyond the paper: the hold point from the last estimate before the impact
-(core/hold_point.py), the reactions suspend / retract / compliant (core/reaction.py)
-and the safety envelope with its latched damped stop, mode STOPPED (core/safety.py).
+(core/hold_point.py), the reactions suspend / retract / compliant (core/reaction.py),
+the safety envelope with its latched damped stop, mode STOPPED (core/safety.py), and
+every stop braking within a beam-deflection budget (core/stop.py).
 """
 
 from __future__ import annotations
@@ -24,8 +25,29 @@ from .kinematics import JointReference, TwoLinkKinematics
 from .reaction import JointDamping, retract_reference
 from .safety import SafetyLimits, SafetyMonitor
 from .smc import LawOutput, SlidingModeLaw
+from .stop import BudgetedStop, StopPlan, StopSettings, relative_angles_of
 from .supervisor import Mode, SuspendSupervisor
 from .trajectory import FixedPoint, TipReference, Trajectory, WaypointTrajectory, straight_line
+
+
+def _fmt_point(p: np.ndarray) -> str:
+    return f"({p[0]:.4f}, {p[1]:.4f}) m"
+
+
+@dataclass
+class _StopJob:
+    """A budgeted stop in progress (sample indices): ``TipController._request_plan``."""
+
+    why: str
+    target: np.ndarray | None  # tool point (m), None: to rest
+    k_start: int
+    coast_until: int  # the tracking law on the interrupted path before this sample
+    k_end: int  # no new plan from here on (the last one runs out its horizon)
+    next_plan: int
+    start: Trajectory  # the reference the arm followed when the stop began (its first plan starts on it)
+    coast_torque: np.ndarray  # N m, the command while coasting (the last one before the stop)
+    plans: int = 0
+
 
 #: parameter that defines the path of each trajectory kind (named in errors)
 TRAJECTORY_KEYS = {"line": "trajectory_D", "point": "trajectory_point", "waypoints": "trajectory_waypoints"}
@@ -72,9 +94,7 @@ class TipController:
         try:
             traj = trajectory if trajectory is not None else build_trajectory(cfg)
             self._trajectory = traj  # the reference of a (re)start, kept for reset()
-            self.supervisor = SuspendSupervisor(
-                traj, self.kin, cfg.resume_from, cfg.min_replan_time, brake_time=cfg.suspend_brake_time
-            )
+            self.supervisor = self._supervisor()
         except ValueError as exc:
             raise ConfigError(TRAJECTORY_KEYS[cfg.trajectory_kind], str(exc)) from exc
         start = traj.points[0]
@@ -141,12 +161,12 @@ class TipController:
         # linearization "zero" (arm stretched) is a singular point of the tip map (57)-(58): there
         # the hold law is linearised at the trajectory's start instead.
         self.hold_law: TipHoldLQR | None = None
-        if cfg.suspend_law == "lqr":
+        if cfg.suspend_law == "lqr" or cfg.stop_method == "budget":
             v_hold = self.design.v0
             if cfg.linearization == "zero":
                 v_hold = model.state(theta=tuple(float(a) for a in self.kin.inverse(start)))
             try:
-                self.hold_law = TipHoldLQR(
+                hold_lqr = TipHoldLQR(
                     model,
                     v_hold,
                     tip_position_weight=cfg.hold_tip_position_weight,
@@ -162,6 +182,31 @@ class TipController:
                 raise ConfigError(
                     key if key.startswith(("hold_", "torque_")) else "linearization", str(exc)
                 ) from exc
+            if cfg.suspend_law == "lqr":
+                self.hold_law = hold_lqr
+            self.stop_tracking_law = hold_lqr  # tracks a budgeted stop's reference (core/stop.py)
+        # Beyond the paper (issue #23): every stop brakes within the deflection budget by a
+        # deflection-constrained optimal stop (core/stop.py), followed with the hold LQR's gain.
+        # Its programmes are built now for the relative angles the trajectory passes through.
+        self.stop_planner: BudgetedStop | None = None
+        if cfg.stop_method == "budget":
+            settings = StopSettings(
+                cfg.deflection_budget,
+                cfg.stop_model_margin,
+                cfg.stop_horizon,
+                cfg.stop_block,
+                cfg.torque_limit,
+            )
+            try:
+                self.stop_planner = BudgetedStop(
+                    model, settings, self.stop_tracking_law.K, relative_angles_of(traj, self.kin)
+                )
+            except ValueError as exc:
+                raise ConfigError(str(exc).split(":")[0], str(exc)) from exc
+        self.stops_planned = 0  # stops that got a plan
+        self.stops_out_of_range = 0  # stops that found the arm out of range (the usual law instead)
+        self.stop_plans = 0  # plans solved (replans included)
+        self._in_step = False
         self.recovering = False  # the recovery law is active (SUSPENDED only)
         self.recovery_samples = 0
         #: spectral radius of the linearised sampled loop (>= 1: the gains are too high for dt)
@@ -182,6 +227,15 @@ class TipController:
         self.resets = 0
         self._init_state()
 
+    def _supervisor(self) -> SuspendSupervisor:
+        """A new suspend mode machine on the original reference (start-up and reset)."""
+        cfg = self.cfg
+        # the budgeted stop brakes by its own plan: the suspend reference is eq. (55) itself
+        brake = cfg.suspend_brake_time if cfg.stop_method == "torque_limit" else 0.0
+        return SuspendSupervisor(
+            self._trajectory, self.kin, cfg.resume_from, cfg.min_replan_time, brake_time=brake
+        )
+
     def _init_state(self) -> None:
         """The per-run state: tracking from the trajectory's start, empty history, safety disarmed."""
         self.history = EstimateHistory(self.model)  # v_hat(k|k) and f(k) by sample index (hold point)
@@ -192,6 +246,13 @@ class TipController:
         self.last_k: int | None = None
         self.last_tip: np.ndarray | None = None
         self.last_message = ""
+        #: the planned stop being followed (core/stop.py), and a stop to plan at the next sample:
+        #: (why, target tool point or None = to rest)
+        self.stop_plan: StopPlan | None = None
+        self._stop: _StopJob | None = None
+        self._last_f = np.zeros(2)  # the command of the last sample (N m)
+        self._suspend_at_done = False
+        self.stop_note = ""  # what the last planned stop predicts (the node logs it once)
 
     def warmup(self) -> bool:
         """Compile (or load from numba's cache) the model kernels now; True if the compiled path is on.
@@ -213,13 +274,7 @@ class TipController:
         and ``safety_stops`` keeps the stops of earlier runs.
         """
         stops = self.safety.stops
-        self.supervisor = SuspendSupervisor(
-            self._trajectory,
-            self.kin,
-            self.cfg.resume_from,
-            self.cfg.min_replan_time,
-            brake_time=self.cfg.suspend_brake_time,
-        )
+        self.supervisor = self._supervisor()
         self._init_state()
         self.safety.stops = stops
         self.resets += 1
@@ -245,9 +300,19 @@ class TipController:
         """Last suspend point (X_c, Y_c) in m (eq. 54), None if never suspended."""
         return self.supervisor.hold_position
 
+    def _tracked(self, t: float) -> TipReference:
+        """The tip reference the controller follows at t: a budgeted stop's while it runs."""
+        plan = self.stop_plan
+        if plan is not None and plan.active(self.sample_index(t)):
+            return plan.sample(t)
+        job = self._stop
+        if job is not None and self.sample_index(t) < job.coast_until:
+            return (self.supervisor.interrupted or self.supervisor.trajectory).sample(t)
+        return self.supervisor.reference(t)
+
     def reference(self, t: float) -> tuple[TipReference, JointReference, np.ndarray]:
         """Tip reference, joint reference and v_eq (section 5.1) at time t (s)."""
-        ref = self.supervisor.reference(t)
+        ref = self._tracked(t)
         jr = self.kin.joint_reference(ref)
         v_eq = np.zeros(self.n)  # [0_{1x4N}, dtheta~1, dtheta~2, theta~1, theta~2]
         v_eq[4 * self.N : 4 * self.N + 2] = jr.dtheta
@@ -267,6 +332,14 @@ class TipController:
         latches STOPPED (damped stop) on its first rule. A non-finite v_hat is recorded
         nowhere; after a detection it stops the arm (rule d), before one it gets zero torque.
         """
+        self._in_step = True
+        try:
+            return self._step(t, v_hat, nis)
+        finally:
+            self._in_step = False
+
+    def _step(self, t: float, v_hat: np.ndarray, nis: float | None) -> ControlOutput:
+        """``step`` (``_in_step`` set: a stop requested from here starts at this sample)."""
         v_hat = np.asarray(v_hat, dtype=float).reshape(self.n)
         k = self.sample_index(t)
         finite = bool(np.isfinite(v_hat).all())
@@ -279,17 +352,28 @@ class TipController:
             k_d, t_on = self._pending_collision
             self._pending_collision = None
             self.last_message = self._react(k_d * self.dt, t_on)
+        at = self.cfg.suspend_at
+        if at >= 0.0 and not self._suspend_at_done and finite and k >= int(round(at / self.dt)):
+            self._suspend_at_done = True  # the set_suspend request of the scenario, at its sample
+            if self.mode is Mode.TRACKING:
+                self.last_message = self.set_suspend(True, t)[1]
         if self.safety.armed and self.mode is Mode.SUSPENDED:
             self._check(self.safety.check(t, tip, nis, finite))
+        self._plan_stop(k, v_hat, finite)
         ref, _jr, v_eq = self.reference(t)
         v_e = v_hat - v_eq  # eq. (41)
-        out = self._law(v_hat, v_e)
+        out = self._law(k, v_hat, v_e)
         if self.safety.armed and self.mode is Mode.SUSPENDED:
             if self._check(self.safety.check_saturation(t, out.saturated)):
-                out = self._law(v_hat, v_e)  # the damped stop from this sample on
+                self._plan_stop(k, v_hat, finite)
+                ref, _jr, v_eq = self.reference(t)
+                v_e = v_hat - v_eq
+                out = self._law(k, v_hat, v_e)  # the damped stop from this sample on
         if not finite and not self.safety.stopped:
             out = self.stop_law(v_hat)  # zero torque: nothing to feed back
+        reference = ref.p
         self.history.record_torque(k, out.f)
+        self._last_f = out.f
         self.commands += 1
         if out.saturated:
             self.saturated_commands += 1
@@ -299,14 +383,106 @@ class TipController:
             saturated=out.saturated,
             sigma=out.sigma,
             sigma_norm=out.sigma_norm,
-            reference=ref.p,
+            reference=reference,
             v_eq=v_eq,
             v_e=v_e,
             mode=self.mode,
         )
 
-    def _law(self, v_hat: np.ndarray, v_e: np.ndarray) -> LawOutput:
+    def _request_plan(self, why: str, target: np.ndarray | None, coast: bool = False) -> None:
+        """Start a budgeted stop (core/stop.py) to ``target`` (tool point, m; None: to rest).
+
+        It is planned from the estimate of the next sample and the reference the arm was
+        following, and planned again every ``stop_replan_period`` (receding horizon: each plan
+        starts from the estimate, so the error of the filter's model does not accumulate) until
+        ``stop_horizon`` has passed; the last plan runs out, then the usual law. ``coast`` (a
+        collision): the arm first coasts for ``stop_coast_time`` on the command it had (held,
+        open loop): an estimate just after an impact carries the impact in its beam states for
+        20-30 ms (measured on an N = 6 truth: 2.7 m/s of estimated tip rate 10 ms after a 0.1 N s
+        hit where the beam had 0.4). A stop planned from it, or the tracking law (53) fed with it
+        (±20 N m measured), bends the beams by more than the hit did (3 of 140 in-range hits past
+        5 % in a campaign with the tracking law while coasting, none with the held command).
+        """
+        if self.stop_planner is None:
+            return
+        k = (self.last_k if self.last_k is not None else 0) + (0 if self._in_step else 1)
+        coast_n = int(round(self.cfg.stop_coast_time / self.dt)) if coast else 0
+        tgt = None if target is None else np.asarray(target, dtype=float).copy()
+        horizon = int(round(self.cfg.stop_horizon / self.dt))
+        if self._stop is not None and self._stop.k_start == k:
+            start = self._stop.start  # the same sample's stop re-requested (a reaction's own)
+        elif self.stop_plan is not None and self.stop_plan.active(k):
+            start = self.stop_plan  # a stop during a stop (the safety stop): from its reference
+        elif (
+            self.mode is Mode.SUSPENDED
+            and self.supervisor.interrupted is not None
+            and not self.safety.stopped
+        ):
+            start = self.supervisor.interrupted  # a suspend: from the motion it interrupts
+        else:
+            start = self.supervisor.trajectory
+        self._stop = _StopJob(
+            why, tgt, k, k + coast_n, k + coast_n + horizon, k + coast_n, start, self._last_f.copy()
+        )
+        self.stop_plan = None
+
+    def _plan_stop(self, k: int, v_hat: np.ndarray, finite: bool) -> None:
+        """(Re)plan the active stop from v̂(k|k) when it is due (``_request_plan``)."""
+        job = self._stop
+        if job is None or self.stop_planner is None:
+            return
+        plan = self.stop_plan
+        if k >= job.k_end:
+            self._stop = self.stop_plan = None  # over: the usual law from here on (at rest at the target)
+            return
+        if not finite or k < job.coast_until or k < job.next_plan or k >= job.k_end:
+            return
+        t = k * self.dt
+        first = plan is None
+        ref = job.start.sample(t) if first else plan.sample(t)
+        plan = self.stop_planner.plan(k, v_hat, ref, job.target, end=job.k_end)
+        self.stop_plan = plan
+        period = int(round(self.cfg.stop_replan_period / self.dt))
+        job.next_plan = k + period if period > 0 else job.k_end
+        job.plans += 1
+        self.stops_planned += int(first)
+        self.stop_plans += 1
+        if not first:
+            return
+        peak = float(plan.predicted_peak.max())
+        if peak > self.cfg.deflection_budget:
+            # Out of the model's range already (a hit the model cannot carry): no stop keeps the
+            # budget, and past ~5 % eqs. (1)-(2) are no longer the physics the plan relies on. The
+            # stop is the usual law at once (the paper's suspend, the damped stop), as with
+            # stop_method torque_limit; campaigns count such runs as hits out of range.
+            self._stop = self.stop_plan = None
+            self.stops_out_of_range += 1
+            self.stop_note = (
+                f"{job.why}: the arm is out of the model's range at t = {t:.3f} s (no stop keeps "
+                f"{100 * self.cfg.deflection_budget:.0f} % deflection: the plan's peak is "
+                f"{100 * peak:.1f} %); the usual law stops it (as stop_method torque_limit)"
+            )
+            return
+        b = 100.0 * self.stop_planner.settings.plan_budget
+        over = "" if plan.slack[0] <= 1e-6 else f", past the plan's budget by {100 * plan.slack[0]:.0f} %"
+        target = job.target
+        self.stop_note = (
+            f"{job.why}: stop within {b:.1f} % deflection planned at t = {t:.3f} s "
+            f"({'to ' + _fmt_point(target) if target is not None else 'to rest'}): predicted peak "
+            f"{100 * plan.predicted_peak[0]:.2f} / {100 * plan.predicted_peak[1]:.2f} %, tool travel "
+            f"{1e3 * plan.predicted_travel:.1f} mm{over} (QP {plan.solve_ms:.2f} ms)"
+        )
+
+    def _law(self, k: int, v_hat: np.ndarray, v_e: np.ndarray) -> LawOutput:
         """The law of the current mode for one sample."""
+        job, plan = self._stop, self.stop_plan
+        if job is not None and k < job.coast_until and not self.safety.stopped:
+            f = job.coast_torque.copy()  # coasting: the torque the arm had (zero-order hold, open loop)
+            return LawOutput(f=f, f_raw=f.copy(), sigma=np.zeros(2), sigma_norm=0.0, saturated=False)
+        if plan is not None:
+            if plan.active(k):
+                return self.stop_tracking_law(v_e)  # the hold LQR on the stop's reference
+            self.stop_plan = None  # over: the usual law from here on
         if self.safety.stopped:
             return self.stop_law(v_hat)
         if self.mode is Mode.TRACKING:
@@ -328,12 +504,21 @@ class TipController:
         return out
 
     def _check(self, reason: str | None) -> bool:
-        """Latch the damped stop if a safety rule fired."""
+        """Latch the damped stop if a safety rule fired.
+
+        With the budgeted stop the arm is first brought to rest within the deflection budget
+        (a plan to rest, core/stop.py), then damped; when the estimate is lost (rule d) no
+        plan can be trusted and the damped stop acts alone (its gains keep the budget).
+        """
         if reason is None:
             return False
-        self.last_message = (
-            f"STOPPED: {reason}; damped stop (stop_damping {list(self.cfg.stop_damping)} N m s/rad)"
-        )
+        damped = f"damped stop (stop_damping {list(self.cfg.stop_damping)} N m s/rad)"
+        if self.stop_planner is not None and self.safety.rule != "inconsistent estimate":
+            self._request_plan("safety stop", None)
+            damped = f"stop to rest within the deflection budget, then {damped}"
+        else:
+            self.stop_plan = self._stop = None
+        self.last_message = f"STOPPED: {reason}; {damped}"
         return True
 
     # -- events and requests -------------------------------------------------------
@@ -343,6 +528,8 @@ class TipController:
         ok, msg = self.supervisor.suspend(t, hold, reason=reason, reference=reference)
         if ok:
             self.safety.arm(t, self.supervisor.hold_position)
+            # the budgeted stop to where the suspend reference rests (hold point or retract point)
+            self._request_plan(reason, self.supervisor.trajectory.points[-1])
         return ok, msg
 
     def _react(self, t_d: float, t_onset: float | None) -> str:
@@ -364,11 +551,18 @@ class TipController:
                 self.kin,
                 self.cfg.min_replan_time,
             )
+            if reference is not None and self.stop_planner is not None:
+                # the budgeted stop moves the tool there; the reference rests at the point (eq. 55)
+                reference = FixedPoint(reference.points[-1], self.cfg.min_replan_time)
+                note = note.split(" by t = ")[0] + " (the budgeted stop's plan sets the timing)"
         ok, msg = self._suspend(t_d, hp.point, "collision", reference)
         if not ok:
             self.collisions_ignored += 1
             return msg
         self.compliant = reaction == "compliant"
+        if self._stop is not None:
+            # coast first (the estimate settles); compliant: to rest within the budget, then yield
+            self._request_plan("collision", None if self.compliant else self._stop.target, coast=True)
         return f"{msg}; {hp.describe()}; reaction {reaction}" + (f": {note}" if note else "")
 
     def notify_collision(self, t_detect: float, t_onset: float | None = None) -> tuple[bool, str]:
@@ -410,6 +604,10 @@ class TipController:
                 return False, "no state estimate yet: nothing to hold"
             self._pending_collision = None
             return self._suspend(t_now, self.last_tip, "request")
+        job = self._stop
+        if job is not None:
+            end = max(job.k_end, self.stop_plan.end_sample if self.stop_plan is not None else 0) * self.dt
+            return False, f"still stopping: the planned stop runs until t = {end:.3f} s at the latest"
         ok, msg = self.supervisor.resume(t_now, self.last_tip, from_tip=self.compliant)
         if ok:
             self.safety.disarm()

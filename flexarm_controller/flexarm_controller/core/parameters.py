@@ -14,6 +14,7 @@ from flexarm_sim.core.parameter_table import Param
 
 from .design import LINEARIZATIONS
 from .reaction import REACTIONS
+from .stop import STOP_METHODS
 from .supervisor import RESUME_FROM
 
 TRAJECTORY_KINDS = ("line", "point", "waypoints")
@@ -275,10 +276,70 @@ SMC_PARAMETERS: tuple[Param, ...] = (
     _p(
         "stop_damping",
         "double_array",
-        (5.0, 1.0),
-        "joint damping (d1, d2) of the latched damped stop",
+        (0.7, 0.18),
+        "joint damping (d1, d2) of the latched damped stop (after its budgeted stop, or alone "
+        "when the estimate is lost)",
         "N m s/rad",
         gt=0.0,
         size=2,
+    ),
+    _p(
+        "stop_method",
+        "string",
+        "budget",
+        "how every stop brakes: budget (a deflection-constrained optimal stop, core/stop.py) or "
+        "torque_limit (the hold law or the damped stop at once)",
+        one_of=STOP_METHODS,
+    ),
+    _p(
+        "deflection_budget",
+        "double",
+        0.05,
+        "max |u_i| / l_i that suspend, retract, compliant and safety stops keep both beams to",
+        gt=0.0,
+        lt=1.0,
+    ),
+    _p(
+        "stop_model_margin",
+        "double",
+        0.25,
+        "share of deflection_budget the stop's plan leaves to what its model lacks (plan at "
+        "(1 - margin) x budget)",
+        ge=0.0,
+        lt=1.0,
+    ),
+    _p("stop_horizon", "double", 0.6, "duration of a planned stop; the usual law after it", "s", gt=0.0),
+    _p(
+        "stop_block",
+        "double",
+        0.02,
+        "the planned stop's torque is constant over blocks this long",
+        "s",
+        gt=0.0,
+    ),
+    _p(
+        "stop_coast_time",
+        "double",
+        0.03,
+        "after a collision the arm coasts this long on its last command before its stop is "
+        "planned (the estimate settles)",
+        "s",
+        ge=0.0,
+    ),
+    _p(
+        "stop_replan_period",
+        "double",
+        0.02,
+        "a stop is planned again from the estimate this often until stop_horizon has passed; 0: once",
+        "s",
+        ge=0.0,
+    ),
+    _p(
+        "suspend_at",
+        "double",
+        -1.0,
+        "request a suspend at this time after t0 (the set_suspend service's request, at that "
+        "sample); < 0: never",
+        "s",
     ),
 )

@@ -53,6 +53,9 @@ class SafetyMonitor:
         self.dt = float(dt)
         self.stopped = False
         self.reason = ""
+        self.rule = (
+            ""  # the rule that latched the stop: envelope, diverging, saturated, inconsistent estimate
+        )
         self.stops = 0
         self.stop_time: float | None = None
         self.max_excursion = 0.0  # largest e(k) since armed, m
@@ -82,6 +85,7 @@ class SafetyMonitor:
         self._hold = None
 
     def _stop(self, t: float, why: str) -> str:
+        self.rule = why.split(":")[0]
         self.stopped = True
         self.stops += 1
         self.stop_time = float(t)

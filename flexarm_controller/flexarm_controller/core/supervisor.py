@@ -83,6 +83,11 @@ class SuspendSupervisor:
         self.resume_count = 0
         self._interrupted: Trajectory | None = None
 
+    @property
+    def interrupted(self) -> Trajectory | None:
+        """The motion a suspend interrupted (None while tracking)."""
+        return self._interrupted
+
     def reference(self, t: float) -> TipReference:
         """Tip reference at time t (s) of the active trajectory."""
         return self.trajectory.sample(t)

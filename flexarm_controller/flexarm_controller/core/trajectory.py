@@ -316,11 +316,14 @@ class WaypointTrajectory(Trajectory):
         """Rest of the path left at ``t_cut``: ``start`` -> the waypoints not yet reached.
 
         The first new segment goes straight from ``start`` to the end of the
-        segment that was active at ``t_cut``; its duration keeps the original
-        segment's average speed (duration scaled by the distance left), at least
-        ``min_segment_time``. Later segments keep their durations. When
-        ``t_cut`` is past the end, the rest is the move from ``start`` to the
-        final point.
+        segment that was active at ``t_cut``, with the quintic law and a duration
+        whose peak acceleration does not exceed the original segment's
+        (5.77 d / T^2 for a distance d: T = T_seg sqrt(d_left / d_seg)), at least
+        ``min_segment_time``: a resume then bends the beams no more than the
+        motion it continues did (issue #23; scaling T with the distance left, as
+        before, asked up to 4x the line's acceleration). Later segments keep their
+        durations. When ``t_cut`` is past the end, the rest is the move from
+        ``start`` to the final point.
         """
         start = np.asarray(start, dtype=float).reshape(2)
         j = self._segment(t_cut)
@@ -328,7 +331,7 @@ class WaypointTrajectory(Trajectory):
         seg_len = float(np.linalg.norm(self._wp[j + 1] - self._wp[j]))
         left = float(np.linalg.norm(rest[0] - start))
         if seg_len > 0.0:
-            T0 = self._dur[j] * left / seg_len
+            T0 = self._dur[j] * math.sqrt(left / seg_len)
         else:
             T0 = self._dur[j]
         T0 = max(T0, self._min_segment_time)

@@ -4,14 +4,23 @@
 # flexarm campaign mismatch --calibrate --out DIR first sets the thresholds for one false alarm per
 # hour (and measures the free-motion strain model error) on collision-free runs of this truth model,
 # writes them to DIR/calibration.yaml and runs the campaign with them.
+#
+# Collisions the model can carry (issue #23): a hit is evidence only while the small-deflection
+# model of eqs. (1)-(2) is the physics (beam deflection <= 5 % of l_i). Link 2 is ~5x lighter than
+# link 1 and the same impulse bends it ~3x more, so each link has its own range: link 1 0.02-0.06
+# N s, link 2 0.006-0.015 N s (measured on this truth, arm at full line speed: the hit alone, without
+# a reaction, peaks at 1.5-3.8 % / 2.6-4.1 %; 0.09 N s on link 1 or 0.025 N s on link 2 reach 5 %).
+# A draw outside the model is still run, warned about and counted apart (summary.json range:
+# hits_out_of_range; reaction_out_of_range counts what the product's own stop took out of it).
+# 70 of the 230 runs (30 %) are obstacle runs: the arm runs into a post (a sustained contact).
 name: mismatch
 base: nis_collision
-runs: 40
-collision_free_runs: 10
+runs: 140
+collision_free_runs: 20
 seed: 0
 truth: {modes: 6, perturb: {youngs_modulus: 0.05, tip_mass1: 0.1, tip_mass2: 0.1}}
-hits: {links: [1, 2], position: [0.1, 1.0], time: [0.5, 2.0], impulse: [0.02, 0.2]}
-obstacles: {runs: 0, links: [1, 2], position: [0.3, 1.0], time: [0.5, 1.8], radius: [0.005, 0.02]}
+hits: {links: [1, 2], position: [0.1, 1.0], time: [0.5, 2.0], impulse: {1: [0.04, 0.08], 2: [0.008, 0.018]}}
+obstacles: {runs: 70, links: [1, 2], position: [0.3, 1.0], time: [0.5, 1.8], radius: [0.005, 0.02]}
 reaction: suspend
 detector: nis
 detectors: [paper, nis]

@@ -24,4 +24,7 @@ noise: {process: true, observation: true}
 # covariance kept open while the contact lasts (reopen_while_detected), so the estimate follows the
 # measurements instead of a prediction that knows no contact (without it the NIS runs to 1e4 and the
 # safety envelope stops the arm).
-parameters: {ukf: {process_noise_states: rates, reopen_while_detected: true}}
+# smc: no coasting before the budgeted stop (smc.yaml stop_coast_time): with the covariance kept open
+# the estimate follows the contact from its first sample, and a coasting arm keeps pressing into the
+# post (measured here: beam 1 7.6 % with 30 ms of coasting, 1.6 % without; obstacle_link2: beam 2 5.8 / 4.6 %)
+parameters: {ukf: {process_noise_states: rates, reopen_while_detected: true}, smc: {stop_coast_time: 0.0}}

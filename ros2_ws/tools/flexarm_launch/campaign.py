@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from flexarm_tools.rundata import SMALL_DEFLECTION_RATIO as RANGE_LIMIT  # the model's range: 5 % of l_i
 
 from flexarm_launch.campaign_spec import CampaignError, RunSpec, expand, load_campaign, resolve_campaign
 from flexarm_sim import exit_codes
@@ -55,6 +56,53 @@ def _isolation(ev: dict[str, Any] | None, spec: RunSpec) -> dict[str, Any] | Non
         if spec.impulse_Ns and math.isfinite(imp)
         else None,
     }
+
+
+#: how long after the impact the counterfactual (the collision without any reaction) is run (s):
+#: the collision's own deflection peaks within a quarter period of the first modes (3-10 Hz)
+COUNTERFACTUAL_S = 0.4
+
+
+def collision_alone_peak(spec: RunSpec, dt: float) -> list[float]:
+    """Peak deflection ratio per beam of the collision alone: the same run, motors off from it on.
+
+    The same scenario, seed and truth, with the plant given zero torque from the impact (a hit)
+    or the first contact (an obstacle run) on: no reaction can do less than that, so what the
+    beams do there is the collision's own doing (the arm's momentum against the post, the
+    impulse), not a stop's. Run for ``COUNTERFACTUAL_S`` after the impact.
+    """
+    from flexarm_launch.runner import run_scenario
+    from flexarm_launch.scenario import validate
+
+    sc = copy.deepcopy(spec.scenario)
+    sc["suspend_at"] = None
+    t_end = float(validate(sc).data["duration"])
+    if spec.time_s is not None:
+        t_end = min(t_end, float(spec.time_s) + COUNTERFACTUAL_S)
+    sc["duration"] = round(t_end / dt) * dt
+    start: int | str = round(spec.time_s / dt) if spec.kind == "hit" else "contact"
+    run = run_scenario(validate(sc, source=f"run {spec.run_id}, the collision alone"), passive_from=start)
+    k0 = round(spec.time_s / dt) if spec.kind == "hit" else int(np.argmax(run.contact_force > 0.0))
+    return [float(x) for x in np.max(run.deflection[k0:], axis=0)]
+
+
+def _range_accounting(spec: RunSpec, out: dict[str, Any], run: Any, k_c: int | None, dt: float) -> None:
+    """``hit_out_of_range`` / ``reaction_out_of_range`` of one run (campaign_report, issue #23).
+
+    A hit or contact is out of range if it alone (``collision_alone_peak``: motors off from the
+    impact on) bends a beam past 5 %: a draw the model cannot carry. Otherwise the reaction is
+    out of range if the run passes 5 %. Collision-free runs: the product's own motion (and the
+    stop of a false alarm) is the reaction.
+    """
+    peak = float(np.max(run.deflection)) if len(run.deflection) else 0.0
+    out["hit_out_of_range"] = False
+    if spec.kind in ("hit", "obstacle") and k_c is not None:
+        alone = collision_alone_peak(spec, dt)
+        out["collision_alone_deflection_peak"] = alone
+        out["hit_out_of_range"] = max(alone) > RANGE_LIMIT
+    out["reaction_out_of_range"] = (not out["hit_out_of_range"]) and (
+        peak > RANGE_LIMIT or bool(run.stopped_by_range_check)
+    )
 
 
 def evaluate_run(spec: RunSpec, detectors: list[str], window_s: float) -> dict[str, Any]:
@@ -133,10 +181,35 @@ def evaluate_run(spec: RunSpec, detectors: list[str], window_s: float) -> dict[s
         out["stress_peak_Pa"] = rng.get("bending_stress_peak_Pa")
         out["stopped_by_range_check"] = run.stopped_by_range_check
         out["controller_stopped"] = bool((summary.get("controller") or {}).get("stopped_time_s") is not None)
+        stop = summary.get("stop") or {}
+        out["stop_distance_mm"] = None if stop.get("distance_m") is None else 1e3 * stop["distance_m"]
+        out["stop_settle_s"] = stop.get("settle_time_s")
+        out["stop_speed_m_s"] = stop.get("tool_speed_at_start_m_s")
+        _range_accounting(spec, out, run, k_c, dt)
     except Exception as exc:  # noqa: BLE001 - one bad run is recorded, not the campaign lost
         out["error"] = f"{type(exc).__name__}: {exc}"
     out["wall_s"] = time.perf_counter() - t0
     return out
+
+
+def _range_warning(res: dict[str, Any]) -> str:
+    """A line for a run that left the model (campaign progress), "" for one that did not."""
+    peak = res.get("deflection_peak")
+    p = max((x for x in (peak or []) if x is not None), default=None)
+    if res.get("hit_out_of_range"):
+        alone = res.get("collision_alone_deflection_peak")
+        what = f"{100 * max(alone):.1f} %" if alone else "past 5 %"
+        what_hit = "hit" if res["kind"] == "hit" else "contact"
+        return (
+            f"warning: run {res['run_id']} ({res['kind']}): the {what_hit} itself bends a beam by "
+            f"{what}: outside the model (counted in hits_out_of_range)"
+        )
+    if res.get("reaction_out_of_range"):
+        return (
+            f"warning: run {res['run_id']} ({res['kind']}): the reaction took a beam to "
+            f"{100 * (p or 0.0):.1f} % (counted in reaction_out_of_range)"
+        )
+    return ""
 
 
 def read_results(path: Path) -> list[dict[str, Any]]:
@@ -247,8 +320,12 @@ def run_campaign(
         ]
         with open(path, "a", encoding="utf-8") as fh:
             for fut in as_completed(futures):
-                _append(fh, fut.result())
+                res = fut.result()
+                _append(fh, res)
                 prog.update()
+                warn = _range_warning(res)
+                if warn:
+                    sys.stderr.write(f"\n{warn}\n")
         sys.stderr.write("\n")
     finally:
         client.close()

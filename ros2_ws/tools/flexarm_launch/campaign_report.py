@@ -27,7 +27,17 @@ Per detector (``summary.json``: ``{"nis": {...}, "paper": {...}}``):
 * ``obstacles``: the obstacle runs (contact with a post): runs, runs with contact, detection
   rate and delays from the first true contact, link right, position error, hold error;
 * ``range``: the runs' peak beam deflection (p95, max; share beyond 5 % of l_i), peak bending
-  stress, range stops — the figures that say whether the runs are evidence at all.
+  stress, range stops — the figures that say whether the runs are evidence at all — and who
+  left the model: ``hits_out_of_range`` (the hit or contact itself passes 5 %: a draw the model
+  cannot carry; for a hit, the same run without a reaction says so) and
+  ``reaction_out_of_range`` (it did not, the run did: the product's stop or motion took it out),
+  each with its run ids;
+* ``stops``: the stops' distance (the farthest the true tool got from where the stop began) and
+  settling time (within 5 mm of where it ends), p50 / p95 / max over the runs that stopped.
+
+The hold figures are given twice: ``hold_error_mm_p95`` over the hits inside the model (neither
+out of range nor range-stopped: where the model is physics) and ``hold_error_mm_p95_all_runs``
+over every hit run.
 """
 
 from __future__ import annotations
@@ -127,6 +137,8 @@ def _peak(x: Any) -> float | None:
 def _range(ok: list[dict[str, Any]]) -> dict[str, Any]:
     defl = [p for p in (_peak(r.get("deflection_peak")) for r in ok) if p is not None]
     stress = [p for p in (_peak(r.get("stress_peak_Pa")) for r in ok) if p is not None]
+    hit_out = [r["run_id"] for r in ok if r.get("hit_out_of_range")]
+    reaction_out = [r["run_id"] for r in ok if r.get("reaction_out_of_range")]
     return {
         "deflection_peak_p95": _p(defl, 95),
         "deflection_peak_max": max(defl, default=None),
@@ -134,6 +146,25 @@ def _range(ok: list[dict[str, Any]]) -> dict[str, Any]:
         "bending_stress_peak_Pa_max": max(stress, default=None),
         "range_stops": sum(1 for r in ok if r.get("stopped_by_range_check")),
         "safety_stops": sum(1 for r in ok if r.get("controller_stopped")),
+        "hits_out_of_range": len(hit_out),
+        "hits_out_of_range_runs": hit_out,
+        "reaction_out_of_range": len(reaction_out),
+        "reaction_out_of_range_runs": reaction_out,
+    }
+
+
+def _stops(ok: list[dict[str, Any]]) -> dict[str, Any]:
+    dist = [r.get("stop_distance_mm") for r in ok if r.get("stop_distance_mm") is not None]
+    settle = [r.get("stop_settle_s") for r in ok if r.get("stop_distance_mm") is not None]
+    return {
+        "runs": len(dist),
+        "distance_mm_p50": _p(dist, 50),
+        "distance_mm_p95": _p(dist, 95),
+        "distance_mm_max": max(dist, default=None),
+        "settle_s_p50": _p([x for x in settle if x is not None], 50),
+        "settle_s_p95": _p([x for x in settle if x is not None], 95),
+        "settle_s_max": max((x for x in settle if x is not None), default=None),
+        "never_settled": sum(1 for x in settle if x is None),
     }
 
 
@@ -150,8 +181,9 @@ def summarize_campaign(
     for d in detectors:
         fa = sum(int(r["detectors"][d]["false_alarms"]) for r in ok)
         det = [r for r in hits if r["detectors"][d]["detected"]]
-        # isolation, hold and excursion only from runs that stayed inside the model (no range stop)
-        inside = [r for r in hits if not r.get("stopped_by_range_check")]
+        # isolation, hold and excursion from runs that stayed inside the model (the hit in range, no
+        # range stop); the hold also over every hit run
+        inside = [r for r in hits if not r.get("stopped_by_range_check") and not r.get("hit_out_of_range")]
         sel = [r for r in inside if r.get("selected_detector") == d and r.get("isolation")]
         iso = [r["isolation"] for r in sel]
         held = [r for r in inside if r.get("selected_detector") == d]
@@ -178,6 +210,9 @@ def summarize_campaign(
             "position_error_m_p50": _p([i["position_error_m"] for i in iso], 50),
             "impulse_error_rel_p50": _p([i["impulse_error_rel"] for i in iso], 50),
             "hold_error_mm_p95": _p([r.get("hold_error_mm") for r in held], 95),
+            "hold_error_mm_p95_all_runs": _p(
+                [r.get("hold_error_mm") for r in hits if r.get("selected_detector") == d], 95
+            ),
             "max_excursion_mm": max((r.get("max_excursion_mm") or 0.0 for r in held), default=None),
             "roc": {
                 "threshold": [float(t) for t in ths],
@@ -219,6 +254,7 @@ def summarize_campaign(
                 }
         out[d]["obstacles"] = _obstacles(obs, d)
         out[d]["range"] = _range(ok)
+        out[d]["stops"] = _stops(ok)
     return out
 
 
@@ -295,6 +331,13 @@ def _figures(results: list[dict[str, Any]], summary: dict[str, Any], out: Path) 
     fig.savefig(p, dpi=100)
     paths.append(p)
     return paths
+
+
+def _ids(ids: list[int], most: int = 12) -> str:
+    if not ids:
+        return ""
+    more = f", ... ({len(ids) - most} more)" if len(ids) > most else ""
+    return "(runs " + ", ".join(str(i) for i in ids[:most]) + more + ")"
 
 
 def write_report(
@@ -390,7 +433,22 @@ def write_report(
             "beyond 5 %); "
             f"peak bending stress {f(rg['bending_stress_peak_Pa_max'])} Pa; range stops {rg['range_stops']}, "
             f"safety stops {rg['safety_stops']}.",
+            "",
+            f"Hits (or contacts) out of range by themselves: {rg['hits_out_of_range']} "
+            f"{_ids(rg['hits_out_of_range_runs'])}; runs the reaction took out of range: "
+            f"{rg['reaction_out_of_range']} {_ids(rg['reaction_out_of_range_runs'])}. "
+            f"Hold error p95 over the hits inside the model {f(first['hold_error_mm_p95'])} mm, over all "
+            f"hit runs {f(first['hold_error_mm_p95_all_runs'])} mm.",
         ]
+        st = first["stops"]
+        if st["runs"]:
+            lines += [
+                "",
+                f"Stops ({st['runs']} runs): distance p50 / p95 / max {f(st['distance_mm_p50'])} / "
+                f"{f(st['distance_mm_p95'])} / {f(st['distance_mm_max'])} mm, settled within 5 mm after "
+                f"{f(st['settle_s_p50'])} / {f(st['settle_s_p95'])} / {f(st['settle_s_max'])} s "
+                f"(never: {st['never_settled']}).",
+            ]
     lines += ["", *[f"![{p.stem}]({p.name})" for p in figs], ""]
     (out / "report.md").write_text("\n".join(lines))
     return summary

@@ -11,7 +11,8 @@ campaign seed and the run's id. Keys:
 * ``seed``: campaign seed (run i uses plant seed ``seed * 100003 + i`` and draws its hit from
   it); ``truth``: the scenario key ``truth`` (the plant richer than the filter) or null;
 * ``hits``: ``links`` (subset of [1, 2]), ``position`` [lo, hi] as a fraction of L_i, ``time``
-  [lo, hi] s, ``impulse`` [lo, hi] N s (magnitude; the sign is drawn too);
+  [lo, hi] s, ``impulse`` [lo, hi] N s (magnitude; the sign is drawn too), or one range per
+  link, ``{1: [lo, hi], 2: [lo, hi]}`` (link 2 is lighter: the same impulse bends it ~3x more);
 * ``reaction``: the smc reaction; ``detector``: the detector whose events drive the reaction
   (``nis`` | ``paper``); ``detectors``: the detectors evaluated side by side from the recorded
   statistics (``paper``: r(k) > ε, ``nis``: NIS > its χ² threshold);
@@ -117,6 +118,23 @@ def _pair(key: str, v: Any, lo: float, hi: float | None = None) -> tuple[float, 
     return a, b
 
 
+def _impulses(v: Any, links: list[int]) -> dict[int, tuple[float, float]]:
+    """``hits.impulse``: one [lo, hi] for every link, or ``{link: [lo, hi]}`` for each link drawn."""
+    if isinstance(v, dict):
+        out: dict[int, tuple[float, float]] = {}
+        for k, pair in v.items():
+            link = int(k) if isinstance(k, int | str) and str(k) in ("1", "2") else None
+            if link is None:
+                raise CampaignError(f"hits.impulse.{k}: the key must be a link, 1 or 2")
+            out[link] = _pair(f"hits.impulse.{link}", pair, 0.0)
+        missing = [x for x in links if x not in out]
+        if missing:
+            raise CampaignError(f"hits.impulse: no range for link {missing[0]} (hits.links draws it)")
+        return out
+    pair = _pair("hits.impulse", v, 0.0)
+    return {1: pair, 2: pair}
+
+
 def _count(key: str, v: Any) -> int:
     if isinstance(v, bool) or not isinstance(v, int) or v < 0:
         raise CampaignError(f"{key}: must be an integer >= 0, got {v!r}")
@@ -173,7 +191,7 @@ def validate_campaign(raw: Any) -> dict[str, Any]:
         raise CampaignError(f"hits.links: must be a non-empty list of 1 and/or 2, got {links!r}")
     c["hits"]["position"] = _pair("hits.position", c["hits"]["position"], 1e-6, 1.0)
     c["hits"]["time"] = _pair("hits.time", c["hits"]["time"], 0.0)
-    c["hits"]["impulse"] = _pair("hits.impulse", c["hits"]["impulse"], 0.0)
+    c["hits"]["impulse"] = _impulses(c["hits"]["impulse"], c["hits"]["links"])
     ob = c["obstacles"]
     ob["runs"] = _count("obstacles.runs", ob["runs"])
     if not (
@@ -262,7 +280,7 @@ def expand(c: dict[str, Any]) -> list[RunSpec]:
             link = int(rng.choice(c["hits"]["links"]))
             x = float(rng.uniform(*c["hits"]["position"]) * L[link - 1])
             t = float(np.round(rng.uniform(*c["hits"]["time"]), 3))
-            s0 = float(rng.uniform(*c["hits"]["impulse"]) * rng.choice([-1.0, 1.0]))
+            s0 = float(rng.uniform(*c["hits"]["impulse"][link]) * rng.choice([-1.0, 1.0]))
             col = {"link": link, "position": x, "time": t, "impulse": s0}
             out.append(RunSpec(i, "hit", seed, link, x, t, s0, _scenario_for(c, base_raw, seed, col)))
         else:

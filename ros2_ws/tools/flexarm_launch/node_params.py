@@ -86,6 +86,7 @@ def node_parameters(sc: Scenario, *, autostart: bool, min_subscribers: int) -> d
         "initial_theta1": float(d["initial_state"]["theta1"]),
         "initial_theta2": float(d["initial_state"]["theta2"]),
         "reaction": d["reaction"],
+        "suspend_at": -1.0 if d["suspend_at"] is None else float(d["suspend_at"]),
     }
     if d["mode"] == "lockstep":
         # In lockstep the whole graph waits for each node in turn; a wall-clock liveness

@@ -125,8 +125,13 @@ def build_graph(sc: Scenario) -> tuple[Any, Any, Any, Any]:
     return build_cores(sc)
 
 
-def run_scenario(sc: Scenario, progress: Any = None) -> OfflineRun:
-    """Run a lockstep scenario offline (module docstring); ``progress(sim_s)`` is called now and then."""
+def run_scenario(sc: Scenario, progress: Any = None, passive_from: int | str | None = None) -> OfflineRun:
+    """Run a lockstep scenario offline (module docstring); ``progress(sim_s)`` is called now and then.
+
+    ``passive_from``: a counterfactual for campaigns: from this sample on (``"contact"``: from the
+    first sample with a contact force) the plant gets zero torque whatever the controller says --
+    the collision alone, with no reaction at all (``campaign.collision_alone_peak``).
+    """
     from flexarm_estimator.core.assembler import ReadySample
 
     if sc["mode"] != "lockstep":
@@ -221,8 +226,12 @@ def run_scenario(sc: Scenario, progress: Any = None) -> OfflineRun:
             )
             last = k
             break
+        if passive_from == "contact" and plant.contact_force > 0.0:
+            passive_from = k
         if k < K:
             f = np.asarray(out.f, dtype=float)
+            if isinstance(passive_from, int) and k >= passive_from:
+                f = np.zeros(2)
             try:
                 acted = bool(plant.step(f))
             except FloatingPointError as exc:

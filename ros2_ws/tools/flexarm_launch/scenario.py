@@ -42,6 +42,9 @@ DEFAULTS: dict[str, Any] = {
     "collision": None,
     "obstacle": None,
     "reaction": "suspend",
+    # a commanded suspend at this time (s after the first sample; the set_suspend service's request
+    # at that sample, smc parameter suspend_at), null: none
+    "suspend_at": None,
     "truth": None,
     # per-method thresholds: switching ``method`` never inherits the other detector's threshold
     "detector": {
@@ -331,6 +334,10 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
             x = _num(d, f"truth.perturb.{key}", f, minimum=0.0)
             if x >= 1.0:
                 raise ScenarioError(f"truth.perturb.{key}", f"a fraction in [0, 1), got {f!r}")
+    if d["suspend_at"] is not None:
+        at = _num(d, "suspend_at", d["suspend_at"], minimum=0.0)
+        if at > duration:
+            raise ScenarioError("suspend_at", f"{at} s is after the end of the run (duration {duration} s)")
     if d["reaction"] not in REACTIONS:
         raise ScenarioError("reaction", f"must be one of {', '.join(REACTIONS)}, got {d['reaction']!r}")
     det = d["detector"]

@@ -268,6 +268,49 @@ def _range(g: _Truth, yield_stress: float | None, origin: int) -> dict[str, Any]
     }
 
 
+#: a stop has settled once the tool stays this close to where it ends (m)
+STOP_SETTLE_M = 0.005
+
+
+def _stop(run: RunData, t: np.ndarray, tip: np.ndarray, g: _Truth, origin: int) -> dict[str, Any] | None:
+    """The first stop (the controller leaving TRACKING): its distance, settling time and range."""
+    n = len(run.status_t)
+    if not n or len(run.status_mode) != n or not len(t):
+        return None
+    st, mode = _sort(np.asarray(run.status_t, dtype=np.int64), np.array(list(run.status_mode), dtype=object))
+    left = np.flatnonzero(mode != "TRACKING")
+    if not len(left):
+        return None
+    t_s = int(st[left[0]])
+    sel = t >= t_s
+    if not sel.any():
+        return None
+    after, ta = tip[sel], t[sel]
+    dist = np.linalg.norm(after - after[0], axis=1)
+    off = np.linalg.norm(after - after[-1], axis=1)
+    out_of = np.flatnonzero(off > STOP_SETTLE_M)
+    settle = None
+    if len(out_of) == 0:
+        settle = 0.0
+    elif out_of[-1] < len(off) - 1:
+        settle = (int(ta[out_of[-1] + 1]) - t_s) / 1e9
+    speed = None
+    if len(ta) > 1 and ta[1] > ta[0]:
+        speed = float(np.linalg.norm(after[1] - after[0]) / ((ta[1] - ta[0]) / 1e9))
+    defl = g.deflection[g.t >= t_s] if len(g.t) else np.empty((0, 2))
+    peaks = [_max(defl[:, i]) for i in range(2)] if len(defl) else [None, None]
+    return {
+        "start_time_s": _s(t_s, origin),
+        "mode": str(mode[left[0]]),
+        "tool_speed_at_start_m_s": speed,
+        "distance_m": float(dist.max()),
+        "settle_time_s": settle,
+        "settle_radius_m": STOP_SETTLE_M,
+        "deflection_ratio_peak": peaks,
+        "left_range": any(p is not None and p > SMALL_DEFLECTION_RATIO for p in peaks),
+    }
+
+
 def _controller(run: RunData, origin: int) -> dict[str, Any] | None:
     n = len(run.status_t)
     if not n:
@@ -339,6 +382,12 @@ def summarize(
     * ``range``: peaks over the run of the deflection ratio (-) and the bending stress (Pa)
       per beam with their times, ``yield_stress_Pa``, ``warnings`` (> 5 % deflection,
       > yield); None without the range fields (no ground truth, or an older bag).
+    * ``stop``: the first stop (the controller leaving TRACKING: a suspend, a retract, a safety
+      stop): ``start_time_s``, ``mode``, ``tool_speed_at_start_m_s``, ``distance_m`` (the
+      farthest the tool got from where the stop began), ``settle_time_s`` (until the tool stays
+      within ``settle_radius_m`` of where it ends; None if it never does), and the beams'
+      ``deflection_ratio_peak`` from the stop on with ``left_range`` (past 5 %); the tool is the
+      ground truth where the bag has it. None without a stop.
     * ``controller``: ``reaction``, ``stopped_time_s`` (first STOPPED) and ``stop_reason``,
       ``safety_stops``, ``modes`` (distinct consecutive modes with their start times).
     * ``peak_torque_Nm``: max |τ1|, |τ2| of the torque commands (else the applied torque).
@@ -425,6 +474,7 @@ def summarize(
         "hold": hold,
         "excursion": excursion,
         "range": _range(g, yield_stress, origin),
+        "stop": _stop(run, t, tip, g, origin),
         "controller": _controller(run, origin),
         "peak_torque_Nm": [float(np.max(np.abs(torque[:, i]))) for i in range(2)] if len(torque) else None,
         "peak_torque_source": torque_src,
