@@ -137,14 +137,17 @@
     # the bound is far above it (measured: a filter that lost track runs to 1e4-1e5 within 50 ms).
     nis_bound: 1.0e+4          # -: (d) NIS of the estimate above this ...
     nis_time: 0.1              # s: ... on every sample for longer than this (or the estimate not finite)
-    # (d1, d2) N m s/rad of the damped stop (> 0), vector scaled at torque_limit. With stop_method budget
-    # it follows the stop's plan (which brings the arm to rest within deflection_budget), and it is the
-    # whole stop only when the estimate is lost (rule d): then nothing better than passive damping of
-    # the joint rates is safe, and its gains set the bending. Measured from full line speed (t = 1.0 s,
-    # N = 6 truth, E +-6 %, tip masses +-10 %): (5, 1) bends beam 1 by 8.9 % (tool coasts 48 mm),
-    # (2, 0.5) 6.9 % (77 mm), (1, 0.25) 5.2 % (156 mm), (0.5, 0.12) 3.4 % (325 mm); (0.7, 0.18) keeps
-    # it under 5 % at the price of ~0.25 m of coasting. Time constants J/d ~ 0.15 s (joint 1) and 0.2 s.
-    stop_damping: [0.7, 0.18]
+    # (d1, d2) N m s/rad of the damped stop (> 0), vector scaled at torque_limit: time constants
+    # J/d ~ 20 ms (joint 1, ~0.1 kg m^2 about O1) and ~40 ms (joint 2, ~0.04 kg m^2 about O2); measured on
+    # the link-2 0.5 N s hit: the tool ends 0.22 m from the hit inside the reach (2, 0.4): 0.26 m).
+    # With stop_method budget the damped stop follows a planned stop to rest (within the budget) and holds
+    # the resting arm; it acts alone only on an arm already out of range (a hit the model cannot carry).
+    stop_damping: [5.0, 1.0]
+    # stop_method budget: the damped stop of a lost estimate (safety rule d), the one stop no plan can be
+    # trusted for. Measured from full line speed (t = 1.0 s, N = 6 truth, E +-6 %, tip masses +-10 %):
+    # (5, 1) bends beam 1 by 8.9 % (the tool coasts 48 mm), (2, 0.5) 6.9 % (77 mm), (1, 0.25) 5.2 % (156 mm),
+    # (0.5, 0.12) 3.4 % (325 mm): (0.7, 0.18) keeps 5 % at the price of ~0.25 m of coasting.
+    lost_estimate_damping: [0.7, 0.18]
     # --- stops within a deflection budget (beyond the paper; core/stop.py, issue #23) ---
     # "budget": the suspend (collision or request), the retract, the compliant reaction and the safety
     # stop brake by a deflection-constrained optimal stop: one QP on the model linearised at the arm's

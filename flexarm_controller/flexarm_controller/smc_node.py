@@ -272,6 +272,9 @@ class SmcNode(FlexarmNode):
         self._last_wall = time.monotonic()
         self._safe_ns = None
         self._last_sigma = out.sigma_norm
+        if self.ctrl.stop_note:  # a planned stop (core/stop.py): what it predicts, once per stop
+            self.get_logger().info(self.ctrl.stop_note)
+            self.ctrl.stop_note = ""
         if out.mode is Mode.STOPPED:
             if not self._stop_logged:
                 self._stop_logged = True

@@ -59,6 +59,7 @@ def closed_loop(model, ctrl, *, events=(), detect_k=None, ukf=None, monitor=None
         plant.schedule(ev)
     K = round(DURATION / model.dt)
     tip, ref, f, mode, est_tip = (np.zeros((K + 1, 2)), np.zeros((K + 1, 2)), np.zeros((K + 1, 2)), [], [])
+    states = np.zeros((K + 1, model.n_state))
     f_prev = np.zeros(2)
     detections = []
     for k in range(K + 1):
@@ -78,7 +79,7 @@ def closed_loop(model, ctrl, *, events=(), detect_k=None, ukf=None, monitor=None
                 detections.append(k)
                 ctrl.notify_collision(t)
         out = ctrl.step(t, v_hat)
-        tip[k], ref[k], f[k] = model.tip_position(v), out.reference, out.f
+        tip[k], ref[k], f[k], states[k] = model.tip_position(v), out.reference, out.f, v
         est_tip.append(model.tip_position(v_hat))
         mode.append(out.mode)
         if k < K:
@@ -86,7 +87,15 @@ def closed_loop(model, ctrl, *, events=(), detect_k=None, ukf=None, monitor=None
             f_prev = out.f
     err = np.linalg.norm(tip - ref, axis=1)
     return dict(
-        tip=tip, ref=ref, f=f, mode=mode, err=err, est_tip=np.array(est_tip), detections=detections, ctrl=ctrl
+        tip=tip,
+        ref=ref,
+        f=f,
+        mode=mode,
+        err=err,
+        est_tip=np.array(est_tip),
+        detections=detections,
+        ctrl=ctrl,
+        v=states,
     )
 
 
@@ -201,21 +210,68 @@ SCENARIOS = ["true1", "true5", "ukf"]
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
-def test_suspend_freezes_the_reference_at_the_detected_tip(collision_runs, model, name):
+def test_suspend_holds_the_detected_tip(collision_runs, model, name):
+    """Eq. (54): the hold point is the tip of the last estimate before the firing sample."""
     run = collision_runs(name)
     k_det = run["k_det"]
     if name == "ukf":
         assert 1001 <= k_det <= 1005, k_det
     else:
         assert run["detections"] == [k_det]
-    # eq. (54)-(55) with the hold-point rule of core/hold_point.py (the onset is not reported
-    # here): the tip of the last estimate before the firing sample, not the firing sample's
+    # the hold-point rule of core/hold_point.py (the onset is not reported here)
     np.testing.assert_allclose(run["hold"], run["est_tip"][k_det - 1], atol=1e-12)
-    # from the detection sample on, the reference is that point
     assert all(md is Mode.TRACKING for md in run["mode"][:k_det])
     assert all(md is Mode.SUSPENDED for md in run["mode"][k_det:])
-    np.testing.assert_allclose(run["ref"][k_det:], np.broadcast_to(run["hold"], run["ref"][k_det:].shape))
     assert np.linalg.norm(run["ref"][-1] - np.array([0.0, 0.5])) > 0.1  # the line would have gone on
+
+
+@pytest.mark.parametrize("detect", [1, "ukf"])
+def test_budgeted_stop_leaves_the_path_smoothly_and_rests_at_the_hold_point(model, detect):
+    """An in-range hit (0.05 N s, link 1 at 0.15 m, full line speed): no reference step, eq. (55) after.
+
+    The arm coasts ``stop_coast_time`` (the reference goes on along the line), the planned stop's
+    reference starts on the line and rests at the hold point after the stop's end (a short quintic
+    closes the plan's last millimetre); the beams stay within the deflection budget (the hit alone:
+    ~2.5 %). (Not with the true state reported 5 ms late: the tracking law fed with the true state
+    reacts to the hit at the torque limit for those 5 samples and bends beam 1 to 12 % itself.)
+    """
+    ctrl = TipController(model, load_config())
+    imp = sim.Impulse(link=1, position=0.15, time=1.0, impulse=0.05)
+    if detect == "ukf":
+        ukf_mod = pytest.importorskip("flexarm_estimator.core.ukf")
+        det_mod = pytest.importorskip("flexarm_estimator.core.detectors")
+        ukf = ukf_mod.FlexArmUKF(model, v0=model.state(theta=THETA0))
+        monitor = det_mod.CollisionMonitor(method="nis", dt=model.dt)
+        run = closed_loop(model, ctrl, events=[imp], ukf=ukf, monitor=monitor)
+    else:
+        run = closed_loop(model, ctrl, events=[imp], detect_k=1000 + detect)
+    assert run["detections"] and ctrl.stops_planned == 1 and ctrl.stops_out_of_range == 0
+    k_det = run["detections"][0]
+    steps = np.linalg.norm(np.diff(run["ref"][k_det - 50 :], axis=0), axis=1)
+    assert steps.max() < 1e-3, steps.max()  # the line's own step is 0.66 mm per sample
+    hold = ctrl.hold_position
+    k_end = k_det + round((ctrl.cfg.stop_coast_time + ctrl.cfg.stop_horizon) / model.dt)
+    np.testing.assert_allclose(
+        run["ref"][k_end + 200 :], np.broadcast_to(hold, run["ref"][k_end + 200 :].shape)
+    )
+    assert np.linalg.norm(run["ref"][k_end] - hold) < 5e-3
+    dist = np.linalg.norm(run["tip"] - hold, axis=1)
+    assert dist[k_det + 500 :].max() <= 3e-3
+    from flexarm_sim.core.beam_range import BeamRange
+
+    peak = max(float(BeamRange(model)(v)[0].max()) for v in run["v"][k_det:])
+    assert peak <= ctrl.cfg.deflection_budget, peak
+
+
+def test_torque_limit_stop_freezes_the_reference_at_the_detected_tip(model):
+    """stop_method torque_limit: eq. (55) literally, the reference at the hold point from t_d on."""
+    ctrl = TipController(model, load_config(overrides={"stop_method": "torque_limit"}))
+    imp = sim.Impulse(link=1, position=0.15, time=1.0, impulse=IMPULSE)
+    run = closed_loop(model, ctrl, events=[imp], detect_k=1001)
+    hold = ctrl.hold_position
+    np.testing.assert_allclose(run["ref"][1001:], np.broadcast_to(hold, run["ref"][1001:].shape))
+    dist = np.linalg.norm(run["tip"] - hold, axis=1)
+    assert dist[1501:].max() <= 5e-3
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
@@ -232,7 +288,11 @@ def test_suspend_holds_within_5_mm_from_half_a_second_after_detection(collision_
 
 
 def test_resume_after_suspend_reaches_the_goal(model):
-    """Suspend at 1 s (request), resume at 1.5 s: no reference jump, the tip ends at (0, D)."""
+    """Suspend at 1 s (request), resume at 1.9 s: no reference jump, the tip ends at (0, D).
+
+    A resume during the budgeted stop (1.0 to 1.6 s: stop_horizon, then 0.2 s settling on the
+    target) is refused.
+    """
     ctrl = TipController(model, load_config())
     plant = sim.Plant(model, seed=0, process_noise=False, observation_noise=False)
     plant.reset(model.state(theta=THETA0))
@@ -244,6 +304,9 @@ def test_resume_after_suspend_reaches_the_goal(model):
             assert ctrl.set_suspend(True)[0]
         if k == 1500:
             ok, msg = ctrl.set_suspend(False)
+            assert not ok and "still stopping" in msg, msg
+        if k == 1900:
+            ok, msg = ctrl.set_suspend(False)
             assert ok, msg
         out = ctrl.step(t, plant.state)
         refs.append(out.reference)
@@ -252,10 +315,10 @@ def test_resume_after_suspend_reaches_the_goal(model):
             plant.step(out.f)
     refs = np.array(refs)
     jumps = np.linalg.norm(np.diff(refs, axis=0), axis=1)
-    # suspend (eq. 55): the reference steps from the line to the tip, i.e. by the tracking error
-    assert jumps[999] == pytest.approx(errs[999], abs=1e-9) and jumps[999] < 5e-3
-    assert jumps[1499] < 1e-7  # resume: no step, the re-planned path starts at the held point (quintic)
-    assert np.delete(jumps, 999).max() < 1e-3  # elsewhere the per-sample motion of the quintic law
+    # suspend: the stop's reference starts on the line (no step); resume: the re-planned path
+    # starts at the held point (quintic); everywhere the per-sample motion of the laws
+    assert jumps[999] < 1e-3 and jumps[1899] < 1e-7
+    assert jumps.max() < 1e-3
     np.testing.assert_allclose(refs[-1], [0.0, 0.5], atol=1e-12)
     errs = np.array(errs)
     print(

@@ -109,9 +109,14 @@ def test_config_names_the_bad_hold_key():
 
 
 def test_suspend_law_switch(model):
-    """lqr: the hold law acts while SUSPENDED only; smc: no hold law (the paper's law 53)."""
-    lqr = TipController(model, load_config())
-    smc = TipController(model, load_config(overrides={"suspend_law": "smc"}))
+    """lqr: the hold law acts while SUSPENDED only; smc: no hold law (the paper's law 53).
+
+    The suspend law holds from the first suspended sample with stop_method torque_limit; with
+    the budgeted stop both follow the stop's reference with the hold LQR first (test_stop.py).
+    """
+    old_stop = {"stop_method": "torque_limit"}
+    lqr = TipController(model, load_config(overrides=old_stop))
+    smc = TipController(model, load_config(overrides={"suspend_law": "smc", **old_stop}))
     assert lqr.hold_law is not None and smc.hold_law is None
     v = model.state(theta=(0.60, -0.72))
     a, b = lqr.step(0.0, v), smc.step(0.0, v)

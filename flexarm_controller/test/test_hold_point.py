@@ -76,7 +76,10 @@ def test_hold_point_is_the_true_tip_at_the_impact(
     assert err_hold <= 1e-3
     assert late <= 5e-3
     assert all(md is Mode.SUSPENDED for md in run.mode[k_d:]) and ctrl.safety_stops == 0
-    np.testing.assert_allclose(run.ref[k_d:], np.broadcast_to(hold, run.ref[k_d:].shape))
+    # eq. (55) once the budgeted stop (core/stop.py) has ended and settled on the hold point
+    cfg = ctrl.cfg
+    k_rest = k_d + round((cfg.stop_coast_time + cfg.stop_horizon + 0.2) / m.dt) + 1
+    np.testing.assert_allclose(run.ref[k_rest:], np.broadcast_to(hold, run.ref[k_rest:].shape))
 
 
 def test_unknown_onset_uses_the_sample_before_the_firing_one(arm_model, run_loop):

@@ -105,8 +105,9 @@ def test_reaction_keys_are_validated(key, value):
 
 # -- closed loop -------------------------------------------------------------------------------
 def test_retract_backs_off_along_the_path_and_holds(arm_model, run_loop):
+    """stop_method torque_limit: the retract reference of core/reaction.py (a quintic in retract_time)."""
     m = arm_model
-    cfg = load_config({"reaction": "retract"})
+    cfg = load_config({"reaction": "retract", "stop_method": "torque_limit"})
     ctrl = TipController(m, cfg)
     run = run_loop(m, ctrl, duration=2.0, events=[sim.Impulse(link=1, position=0.1, time=1.0, impulse=0.1)])
     k_d = run.k_det
@@ -132,9 +133,35 @@ def test_retract_backs_off_along_the_path_and_holds(arm_model, run_loop):
     np.testing.assert_allclose(ctrl.reference(2.0)[0].p, target, atol=1e-12)
 
 
-def test_resume_is_refused_while_the_retract_moves(arm_model):
+def test_budgeted_retract_backs_off_to_the_point_behind_and_holds(arm_model, run_loop, beam_deflection):
+    """The budgeted stop (core/stop.py) to the retract point: no reference step, within the budget."""
     m = arm_model
-    ctrl = TipController(m, load_config({"reaction": "retract"}))
+    cfg = load_config({"reaction": "retract"})
+    ctrl = TipController(m, cfg)
+    run = run_loop(m, ctrl, duration=2.5, events=[sim.Impulse(link=1, position=0.15, time=1.0, impulse=0.05)])
+    k_d = run.k_det
+    hold = ctrl.hold_position
+    target = run.ref[-1]
+    assert target.sum() == pytest.approx(0.5, abs=1e-12)  # on the line, retract_distance behind
+    proj = hold - ((hold.sum() - 0.5) / 2.0) * np.ones(2)
+    np.testing.assert_allclose(target, proj - cfg.retract_distance * LINE_DIR, atol=1e-12)
+    steps = np.linalg.norm(np.diff(run.ref[k_d - 20 :], axis=0), axis=1)
+    assert steps.max() < 1e-3  # the reference leaves the line where it was: no step
+    dist = np.linalg.norm(run.tip - target, axis=1)
+    late = float(dist[k_d + 500 :].max())
+    peak = beam_deflection(m, run.v[k_d:]).max()
+    print(
+        f"\nbudgeted retract: tool within {1e3 * late:.2f} mm of the retract point from t_d + 0.5 s, "
+        f"peak {peak:.3f}"
+    )
+    assert late <= 5e-3 and peak <= cfg.deflection_budget
+    assert all(md is Mode.SUSPENDED for md in run.mode[k_d:]) and ctrl.safety_stops == 0
+
+
+@pytest.mark.parametrize("method", ["torque_limit", "budget"])
+def test_resume_is_refused_while_the_retract_moves(arm_model, method):
+    m = arm_model
+    ctrl = TipController(m, load_config({"reaction": "retract", "stop_method": method}))
     _ref, jr, _ = ctrl.reference(1.0)
     v = m.state(theta=tuple(jr.theta))
     for k in range(990, 1001):
@@ -142,8 +169,14 @@ def test_resume_is_refused_while_the_retract_moves(arm_model):
     assert ctrl.notify_collision(1.0, 0.999)[0]
     ctrl.step(1.001, v)
     ok, msg = ctrl.set_suspend(False, t=1.05)
-    assert not ok and "moving" in msg
-    assert ctrl.set_suspend(False, t=1.2)[0]
+    assert not ok and ("moving" in msg or "stopping" in msg), msg
+    if method == "torque_limit":
+        assert ctrl.set_suspend(False, t=1.2)[0]
+    else:  # the stop runs coast + horizon, then settles on its target 0.2 s
+        for k in range(1002, 1901):
+            ctrl.step(k * m.dt, v)
+        ok, msg = ctrl.set_suspend(False, t=1.9)
+        assert ok, msg
 
 
 @pytest.fixture(scope="module")
@@ -194,12 +227,17 @@ def test_suspend_keeps_a_pressed_tool_on_the_wall(wall_runs):
     assert after.size > 0 and after.max() > 100
 
 
-def test_compliant_commands_only_joint_damping(arm_model, run_loop):
+@pytest.mark.parametrize("method", ["torque_limit", "budget"])
+def test_compliant_commands_only_joint_damping(arm_model, run_loop, method):
+    """torque_limit: joint damping from the detection; budget: after a stop to rest within the budget."""
     m = arm_model
-    cfg = load_config({"reaction": "compliant"})
+    cfg = load_config({"reaction": "compliant", "stop_method": method})
     ctrl = TipController(m, cfg)
     run = run_loop(m, ctrl, duration=2.5, events=[sim.Impulse(link=2, position=0.08, time=1.2, impulse=0.02)])
     k_d = run.k_det
+    if method == "budget":
+        assert ctrl.stops_planned == 1
+        k_d += round((cfg.stop_coast_time + cfg.stop_horizon) / m.dt)  # the damping from the stop's end
     w = run.vh[k_d:, m.idx_dtheta]
     tau = -np.array(cfg.compliant_damping) * np.stack([w[:, 0], w[:, 1] - w[:, 0]], axis=1)
     scale = np.maximum(1.0, np.max(np.abs(tau) / np.array(cfg.torque_limit), axis=1))

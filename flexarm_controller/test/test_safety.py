@@ -23,9 +23,14 @@ T_D = 1.0
 OFF = math.inf
 
 
+#: the rules are tested on the hold law of the suspension itself (stop_method torque_limit: no
+#: coasting, no planned stop in between); the budgeted stop's safety stop is in test_stop.py
+RULES = {"stop_method": "torque_limit"}
+
+
 def suspended(model, **overrides):
     """Controller suspended by a collision at t_d = 1 s, the arm at rest at the reference of 1 s."""
-    ctrl = TipController(model, load_config(overrides))
+    ctrl = TipController(model, load_config({**RULES, **overrides}))
     ref, jr, _ = ctrl.reference(T_D)
     v0 = model.state(theta=tuple(jr.theta))
     for k in range(990, 1001):
@@ -170,7 +175,7 @@ def link2_hit(arm_model, run_loop):
 
     def get(overrides):
         ctrl = TipController(arm_model, load_config(overrides))
-        imp = sim.Impulse(link=2, position=0.12, time=1.2, impulse=0.5)
+        imp = sim.Impulse(link=2, position=0.12, time=1.2, impulse=0.5)  # far out of range (~100 % of l2)
         return run_loop(arm_model, ctrl, duration=3.0, events=[imp], detector="paper")
 
     return get
@@ -212,7 +217,8 @@ def test_link2_hit_ends_in_a_damped_stop_inside_the_reach(arm_model, link2_hit):
 def test_link2_hit_throws_the_arm_without_the_safety_monitor(link2_hit):
     """The finding: the hold LQR saturated for ~0.9 s at a time pumps energy into beam 2 (~500 % of l2)."""
     off = {key: math.inf for key in ("envelope_radius", "divergence_time", "saturation_time", "nis_bound")}
-    run = link2_hit(off)
+    run = link2_hit({**RULES, **off})  # the hold law from the detection on (with the budgeted stop
+    # the arm coasts 30 ms first and is thrown ~0.4 m: the same failure, the monitor is still needed)
     dist = np.linalg.norm(run.tip - run.tip[1200], axis=1)
     print(f"\nlink 2, 0.5 N s, safety off: tool {dist[-1]:.2f} m from the hit point at the end")
     assert dist[-1] > 0.5 and run.ctrl.safety_stops == 0

@@ -188,8 +188,14 @@ def running_smc(*ros_args: str, stop_signal=signal.SIGINT, ns: str = NS):
 
 @pytest.fixture(scope="module")
 def node():
-    """One smc process with a long watchdog (5 s) for the tests below; stopped by SIGINT."""
-    with running_smc("-p", "watchdog_timeout:=5.0", stop_signal=signal.SIGINT) as (proc, probe):
+    """One smc process with a long watchdog (5 s) for the tests below; stopped by SIGINT.
+
+    stop_method torque_limit: these tests read the hold point of eq. (55) in the published
+    reference from the suspension on (the budgeted stop's reference reaches it later:
+    ``test_budgeted_stop_and_suspend_at_in_the_node``).
+    """
+    args = ("-p", "watchdog_timeout:=5.0", "-p", "stop_method:=torque_limit")
+    with running_smc(*args, stop_signal=signal.SIGINT) as (proc, probe):
         yield proc, probe
 
 
@@ -374,9 +380,30 @@ def test_collision_event_before_the_first_estimate_is_kept():
         assert [m.mode for m in probe.status] == ["TRACKING"] * 5 + ["SUSPENDED"]
 
 
+def test_budgeted_stop_and_suspend_at_in_the_node():
+    """suspend_at: the node suspends at that sample by itself; the stop is planned and logged.
+
+    The published reference leaves the path without a step (the budgeted stop, core/stop.py)
+    and the planned stop is logged once with its predicted peak deflection.
+    """
+    with running_smc("-p", "watchdog_timeout:=5.0", "-p", "suspend_at:=0.005", ns="/flexarm_at") as (
+        proc,
+        probe,
+    ):
+        for k in range(12):
+            probe.estimate(k)
+        assert probe.spin_until(lambda: len(probe.status) == 12 and len(probe.refs) == 12)
+        assert [m.mode for m in probe.status] == ["TRACKING"] * 5 + ["SUSPENDED"] * 7
+        refs = np.array([[r.point.x, r.point.y] for r in probe.refs])
+        assert np.linalg.norm(np.diff(refs, axis=0), axis=1).max() < 1e-3
+    _out, err = proc.captured
+    assert err.count("stop within") == 1 and "predicted peak" in err, err
+
+
 def test_safety_stop_is_published_latched_and_logged_once():
     """Estimates that leave the envelope after a detection: STOPPED, reason, count, resume refused."""
-    with running_smc("-p", "watchdog_timeout:=5.0", ns="/flexarm_stop") as (proc, probe):
+    args = ("-p", "watchdog_timeout:=5.0", "-p", "stop_method:=torque_limit")
+    with running_smc(*args, ns="/flexarm_stop") as (proc, probe):
         for k in range(5):
             probe.estimate(k)
         probe.collision(5)

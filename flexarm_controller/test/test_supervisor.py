@@ -59,8 +59,9 @@ def test_resume_has_no_reference_jump_and_reaches_the_goal():
     assert np.linalg.norm(sup.reference(t_r + DT).p - before.p) < 1e-6
     end = sup.trajectory.end_time
     np.testing.assert_allclose(sup.reference(end + 0.1).p, [0.0, 0.5], atol=1e-14)
-    # the rest of the path took the original speed: half the line left -> about 1 s
-    assert end - t_r == pytest.approx(1.0, abs=0.02)
+    # the rest of the path takes no harder an acceleration than the line: half the line left ->
+    # 2 s x sqrt(1/2) (trajectory.remaining)
+    assert end - t_r == pytest.approx(2.0 * np.sqrt(0.5), abs=0.02)
     # joint references are continuous too (IK of continuous points)
     j0 = KIN.joint_reference(before)
     j1 = KIN.joint_reference(sup.reference(t_r + DT))

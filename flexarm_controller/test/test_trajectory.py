@@ -83,9 +83,19 @@ def test_remaining_replans_the_rest_from_a_new_start():
     np.testing.assert_allclose(rest.sample(1.8).p, start)
     np.testing.assert_allclose(rest.sample(1.8).dp, 0.0)
     np.testing.assert_allclose(rest.sample(rest.end_time).p, [0.0, 0.5], atol=1e-14)
-    # same average speed as the original segment: duration scaled by the distance left
+    # no harder than the original segment: the quintic's peak acceleration 5.77 d / T^2 of the
+    # distance left is the segment's own, T = T_seg sqrt(d_left / d_seg) (issue #23: a resume
+    # within the deflection budget the motion kept)
     left = np.linalg.norm(np.array([0.0, 0.5]) - start)
-    assert rest.end_time - 1.8 == pytest.approx(2.0 * left / (0.5 * np.sqrt(2.0)))
+    seg = 0.5 * np.sqrt(2.0)
+    T = rest.end_time - 1.8
+    assert T == pytest.approx(2.0 * np.sqrt(left / seg))
+    a_rest = max(np.linalg.norm(rest.sample(1.8 + x * T).ddp) for x in np.linspace(0, 1, 201))
+    a_line = max(np.linalg.norm(tr.sample(x * 2.0).ddp) for x in np.linspace(0, 1, 201))
+    assert a_rest <= a_line * (1 + 1e-9)
+    # scaling T with the distance left (the rule before) would have asked far more of the arm
+    T_old = 2.0 * left / seg
+    assert 5.77 * left / T_old**2 > 1.5 * a_line
     # the cut in the middle of a multi-segment path keeps the later waypoints
     wp = WaypointTrajectory([[0.5, 0.0], [0.4, 0.3], [0.0, 0.45]], [1.0, 0.8])
     rest = wp.remaining(0.5, [0.45, 0.16], t_start=3.0)

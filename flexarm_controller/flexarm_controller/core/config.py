@@ -106,6 +106,7 @@ class ControllerConfig:
     nis_bound: float
     nis_time: float
     stop_damping: tuple[float, float]
+    lost_estimate_damping: tuple[float, float]
     stop_method: str
     deflection_budget: float
     stop_model_margin: float
@@ -151,10 +152,10 @@ def validate(values: Mapping[str, Any]) -> ControllerConfig:
             "retract_time",
             f"must be < divergence_time = {v['divergence_time']} s (the planned move counts as divergence)",
         )
-    if v["stop_block"] > v["stop_horizon"]:
-        raise ConfigError("stop_block", f"must be <= stop_horizon = {v['stop_horizon']} s")
     if v["stop_horizon"] < 10 * v["dt"]:
         raise ConfigError("stop_horizon", f"must be >= 10 samples ({10 * v['dt']} s)")
+    if v["stop_block"] > v["stop_horizon"]:
+        raise ConfigError("stop_block", f"must be <= stop_horizon = {v['stop_horizon']} s")
     renamed = {"modes": "n_modes", "trajectory_D": "D", "trajectory_point": "point"}
     out = {renamed.get(k, k): x for k, x in v.items() if not (k[0] == "q" and k[1:].isdigit())}
     out["q"] = tuple(v[f"q{i}"] for i in range(1, 13))

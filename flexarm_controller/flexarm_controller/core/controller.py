@@ -29,6 +29,9 @@ from .stop import BudgetedStop, StopPlan, StopSettings, relative_angles_of
 from .supervisor import Mode, SuspendSupervisor
 from .trajectory import FixedPoint, TipReference, Trajectory, WaypointTrajectory, straight_line
 
+#: s, the quintic from where a budgeted stop's reference ends to its target (a few mm at most)
+HANDOVER_TIME = 0.2
+
 
 def _fmt_point(p: np.ndarray) -> str:
     return f"({p[0]:.4f}, {p[1]:.4f}) m"
@@ -213,6 +216,12 @@ class TipController:
         self.sampled_radius = sampled_loop_radius(self.design, cfg.F, cfg.delta, self.dt)
         self.compliant_law = JointDamping(cfg.compliant_damping, cfg.torque_limit, model.idx_dtheta)
         self.stop_law = JointDamping(cfg.stop_damping, cfg.torque_limit, model.idx_dtheta)
+        # the damped stop of a lost estimate (rule d) with stop_method budget: gentle, within the budget
+        self.lost_law = (
+            JointDamping(cfg.lost_estimate_damping, cfg.torque_limit, model.idx_dtheta)
+            if cfg.stop_method == "budget"
+            else self.stop_law
+        )
         self._limits = SafetyLimits(
             cfg.envelope_radius,
             cfg.divergence_time,
@@ -250,6 +259,7 @@ class TipController:
         #: (why, target tool point or None = to rest)
         self.stop_plan: StopPlan | None = None
         self._stop: _StopJob | None = None
+        self._handover: Trajectory | None = None  # the stop's reference to its target at its end
         self._last_f = np.zeros(2)  # the command of the last sample (N m)
         self._suspend_at_done = False
         self.stop_note = ""  # what the last planned stop predicts (the node logs it once)
@@ -308,6 +318,11 @@ class TipController:
         job = self._stop
         if job is not None and self.sample_index(t) < job.coast_until:
             return (self.supervisor.interrupted or self.supervisor.trajectory).sample(t)
+        hand = self._handover
+        if hand is not None:
+            if t < hand.end_time and self.mode is not Mode.TRACKING:
+                return hand.sample(t)
+            self._handover = None
         return self.supervisor.reference(t)
 
     def reference(self, t: float) -> tuple[TipReference, JointReference, np.ndarray]:
@@ -357,7 +372,11 @@ class TipController:
             self._suspend_at_done = True  # the set_suspend request of the scenario, at its sample
             if self.mode is Mode.TRACKING:
                 self.last_message = self.set_suspend(True, t)[1]
-        if self.safety.armed and self.mode is Mode.SUSPENDED:
+        coasting = self._stop is not None and k < self._stop.coast_until
+        if self.safety.armed and self.mode is Mode.SUSPENDED and (not coasting or not finite):
+            # not while coasting after a collision: the estimate of those samples carries the
+            # impact (measured: the estimated tool 0.23 m from the hold point 4 ms after a hit
+            # whose true tool was 1 mm from it); a non-finite estimate stops the arm at once
             self._check(self.safety.check(t, tip, nis, finite))
         self._plan_stop(k, v_hat, finite)
         ref, _jr, v_eq = self.reference(t)
@@ -389,15 +408,20 @@ class TipController:
             mode=self.mode,
         )
 
-    def _request_plan(self, why: str, target: np.ndarray | None, coast: bool = False) -> None:
+    def _request_plan(
+        self, why: str, target: np.ndarray | None, coast: bool = False, coast_torque: np.ndarray | None = None
+    ) -> None:
         """Start a budgeted stop (core/stop.py) to ``target`` (tool point, m; None: to rest).
 
         It is planned from the estimate of the next sample and the reference the arm was
         following, and planned again every ``stop_replan_period`` (receding horizon: each plan
         starts from the estimate, so the error of the filter's model does not accumulate) until
-        ``stop_horizon`` has passed; the last plan runs out, then the usual law. ``coast`` (a
-        collision): the arm first coasts for ``stop_coast_time`` on the command it had (held,
-        open loop): an estimate just after an impact carries the impact in its beam states for
+        ``stop_horizon`` has passed, then the usual law. ``coast`` (a collision): the arm first
+        coasts for ``stop_coast_time`` on ``coast_torque`` (the reaction passes zero: motors off,
+        open loop; the command of the last samples may already react to the impact -- the
+        tracking law fed with the true state after a hit asks for the torque limit -- and the
+        line's own command is below 1.3 N m): an estimate just after an impact carries the
+        impact in its beam states for
         20-30 ms (measured on an N = 6 truth: 2.7 m/s of estimated tip rate 10 ms after a 0.1 N s
         hit where the beam had 0.4). A stop planned from it, or the tracking law (53) fed with it
         (±20 N m measured), bends the beams by more than the hit did (3 of 140 in-range hits past
@@ -421,8 +445,9 @@ class TipController:
             start = self.supervisor.interrupted  # a suspend: from the motion it interrupts
         else:
             start = self.supervisor.trajectory
+        held = self._last_f if coast_torque is None else np.asarray(coast_torque, dtype=float)
         self._stop = _StopJob(
-            why, tgt, k, k + coast_n, k + coast_n + horizon, k + coast_n, start, self._last_f.copy()
+            why, tgt, k, k + coast_n, k + coast_n + horizon, k + coast_n, start, held.copy()
         )
         self.stop_plan = None
 
@@ -433,7 +458,16 @@ class TipController:
             return
         plan = self.stop_plan
         if k >= job.k_end:
-            self._stop = self.stop_plan = None  # over: the usual law from here on (at rest at the target)
+            # over: the usual law from here on. The plan's reference rests at its target within
+            # the plan's weights (~1-2 mm); a short quintic closes the rest instead of a step.
+            target = job.target if job.target is not None else (plan.end_point if plan is not None else None)
+            if plan is not None and target is not None:
+                gap = float(np.linalg.norm(plan.sample(k * self.dt).p - target))
+                if gap > 1e-6:
+                    self._handover = WaypointTrajectory(
+                        [plan.sample(k * self.dt).p, target], [HANDOVER_TIME], k * self.dt
+                    )
+            self._stop = self.stop_plan = None
             return
         if not finite or k < job.coast_until or k < job.next_plan or k >= job.k_end:
             return
@@ -484,7 +518,8 @@ class TipController:
                 return self.stop_tracking_law(v_e)  # the hold LQR on the stop's reference
             self.stop_plan = None  # over: the usual law from here on
         if self.safety.stopped:
-            return self.stop_law(v_hat)
+            lost = self.safety.rule == "inconsistent estimate"
+            return self.lost_law(v_hat) if lost else self.stop_law(v_hat)
         if self.mode is Mode.TRACKING:
             self.recovering = False
             return self.law(v_e)
@@ -518,6 +553,10 @@ class TipController:
             damped = f"stop to rest within the deflection budget, then {damped}"
         else:
             self.stop_plan = self._stop = None
+            if self.lost_law is not self.stop_law and self.safety.rule == "inconsistent estimate":
+                damped = (
+                    f"damped stop (lost_estimate_damping {list(self.cfg.lost_estimate_damping)} N m s/rad)"
+                )
         self.last_message = f"STOPPED: {reason}; {damped}"
         return True
 
@@ -562,7 +601,8 @@ class TipController:
         self.compliant = reaction == "compliant"
         if self._stop is not None:
             # coast first (the estimate settles); compliant: to rest within the budget, then yield
-            self._request_plan("collision", None if self.compliant else self._stop.target, coast=True)
+            target = None if self.compliant else self._stop.target
+            self._request_plan("collision", target, coast=True, coast_torque=np.zeros(2))
         return f"{msg}; {hp.describe()}; reaction {reaction}" + (f": {note}" if note else "")
 
     def notify_collision(self, t_detect: float, t_onset: float | None = None) -> tuple[bool, str]:
@@ -604,10 +644,11 @@ class TipController:
                 return False, "no state estimate yet: nothing to hold"
             self._pending_collision = None
             return self._suspend(t_now, self.last_tip, "request")
-        job = self._stop
+        job, hand = self._stop, self._handover
         if job is not None:
-            end = max(job.k_end, self.stop_plan.end_sample if self.stop_plan is not None else 0) * self.dt
-            return False, f"still stopping: the planned stop runs until t = {end:.3f} s at the latest"
+            return False, f"still stopping: the planned stop runs until t = {job.k_end * self.dt:.3f} s"
+        if hand is not None and t_now < hand.end_time:
+            return False, f"still stopping: the stop settles on its target until t = {hand.end_time:.3f} s"
         ok, msg = self.supervisor.resume(t_now, self.last_tip, from_tip=self.compliant)
         if ok:
             self.safety.disarm()

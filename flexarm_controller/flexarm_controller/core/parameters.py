@@ -276,9 +276,20 @@ SMC_PARAMETERS: tuple[Param, ...] = (
     _p(
         "stop_damping",
         "double_array",
+        (5.0, 1.0),
+        "joint damping (d1, d2) of the latched damped stop (after its budgeted stop to rest; "
+        "alone with stop_method torque_limit or an arm already out of range)",
+        "N m s/rad",
+        gt=0.0,
+        size=2,
+    ),
+    _p(
+        "lost_estimate_damping",
+        "double_array",
         (0.7, 0.18),
-        "joint damping (d1, d2) of the latched damped stop (after its budgeted stop, or alone "
-        "when the estimate is lost)",
+        "stop_method budget: joint damping (d1, d2) of the damped stop when the estimate is lost "
+        "(safety rule d: no plan can be trusted); gains that keep a stop from full line speed "
+        "within the deflection budget",
         "N m s/rad",
         gt=0.0,
         size=2,
