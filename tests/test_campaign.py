@@ -86,7 +86,8 @@ def _check_report(out: Path, runs: int, free: int) -> None:
         delays = [r["detectors"][d]["delay_ms"] for r in det]
         if delays:
             assert s["delay_ms_p50"] == pytest.approx(float(np.median(delays)))
-    inside = [r for r in hits if not r.get("stopped_by_range_check")]  # isolation and hold: in range only
+    # isolation and hold: in range only (no range stop, and the hit itself inside the model)
+    inside = [r for r in hits if not r.get("stopped_by_range_check") and not r.get("hit_out_of_range")]
     sel = [r for r in inside if r.get("isolation")]
     nis = summary["nis"]
     assert nis["runs_out_of_range"] == len(hits) - len(inside)
@@ -97,6 +98,10 @@ def _check_report(out: Path, runs: int, free: int) -> None:
     holds = [r["hold_error_mm"] for r in inside if r.get("hold_error_mm") is not None]
     if holds:
         assert nis["hold_error_mm_p95"] == pytest.approx(float(np.percentile(holds, 95)))
+    rg = nis["range"]
+    assert rg["hits_out_of_range_runs"] == [r["run_id"] for r in res if r.get("hit_out_of_range")]
+    assert rg["reaction_out_of_range_runs"] == [r["run_id"] for r in res if r.get("reaction_out_of_range")]
+    assert all("collision_alone_deflection_peak" in r for r in hits)
     assert (out / "report.md").is_file() and (out / "detection.png").stat().st_size > 1000
     # the truth: every hit is a real impulse at its drawn place; the NIS detects them at once
     assert all(r["detectors"]["nis"]["detected"] for r in hits)
@@ -234,3 +239,46 @@ def test_unknown_campaign_keys_are_refused(tmp_path):
         with pytest.raises(CampaignError) as err:
             validate_campaign(raw)
         assert str(err.value).startswith(key), str(err.value)
+
+
+def test_range_accounting_counts_each_run_where_it_belongs():
+    """A draw the model cannot carry is a hit out of range; one it can, whose run stays in, is neither.
+
+    The collision alone (the same run with the motors off from the impact on) decides: 0.3 N s at
+    mid-link 1 bends beam 1 past 5 % by itself, 0.03 N s does not (and the budgeted stop keeps
+    the run inside). The report counts them apart and the campaign warns about the first.
+    """
+    from flexarm_launch.campaign import _range_warning, evaluate_run
+    from flexarm_launch.campaign_report import summarize_campaign
+    from flexarm_launch.campaign_spec import RunSpec, _scenario_for, validate_campaign
+
+    c = validate_campaign(
+        {
+            "name": "acct",
+            "base": "nis_collision",
+            "duration": 1.6,
+            "runs": 2,
+            "collision_free_runs": 1,
+            "hits": {"time": [0.5, 1.0]},
+        }
+    )
+    base = c["base_scenario"]
+
+    def hit(i: int, s0: float) -> RunSpec:
+        col = {"link": 1, "position": 0.15, "time": 0.9, "impulse": s0}
+        return RunSpec(i, "hit", 100 + i, 1, 0.15, 0.9, s0, _scenario_for(c, base, 100 + i, col))
+
+    free = RunSpec(2, "free", 102, None, None, None, None, _scenario_for(c, base, 102, None))
+    res = [evaluate_run(s, ["nis"], 0.005) for s in (hit(0, 0.03), hit(1, 0.3), free)]
+    assert not any(r.get("error") for r in res), [r.get("error") for r in res]
+    small, big, quiet = res
+    assert max(small["collision_alone_deflection_peak"]) < 0.05 and not small["hit_out_of_range"]
+    assert max(small["deflection_peak"]) <= 0.05 and not small["reaction_out_of_range"]
+    assert max(big["collision_alone_deflection_peak"]) > 0.05 and big["hit_out_of_range"]
+    assert not big["reaction_out_of_range"]  # counted once, where it belongs
+    assert not quiet["hit_out_of_range"] and not quiet["reaction_out_of_range"]
+    assert "hits_out_of_range" in _range_warning(big) and _range_warning(small) == ""
+    rg = summarize_campaign(res, ["nis"])["nis"]["range"]
+    assert rg["hits_out_of_range_runs"] == [1] and rg["reaction_out_of_range_runs"] == []
+    # the stop's figures are in the results
+    assert small["stop_distance_mm"] is not None and small["stop_settle_s"] is not None

@@ -45,6 +45,36 @@ def test_runner_equals_the_launched_graph(tmp_path):
     np.testing.assert_allclose(np.array([force[k] for k in ks]), off.contact_force, rtol=0, atol=1e-9)
 
 
+@pytest.mark.ros
+@pytest.mark.slow
+def test_suspend_at_in_the_graph_equals_offline(tmp_path):
+    """The scenario key suspend_at: the same commanded suspend, at the same sample, in both."""
+    sets = ["--set", "collision=null", "--set", "suspend_at=0.95", "--set", "duration=1.8"]
+    bag = tmp_path / "bag"
+    res = launch([str(SCEN / "nis_collision.yaml"), *sets, "--record", str(bag)], next(_domain))
+    assert res.returncode == 0, res.stdout + res.stderr
+    msgs = read_bag(bag)
+    off = run_scenario(load(resolve_scenario("nis_collision"), [s for s in sets if s != "--set"]))
+    modes = _series(msgs, "/flexarm/controller_status", lambda m: m.mode)
+    ks = sorted(modes)
+    assert [modes[k] for k in ks] == off.mode
+    assert ks[off.mode.index("SUSPENDED")] == 950
+    tips = _series(msgs, "/flexarm/ground_truth", lambda m: (m.tip.x, m.tip.y))
+    np.testing.assert_allclose(np.array([tips[k] for k in ks]), off.tip, rtol=0, atol=1e-9)
+    assert off.deflection[950:].max() <= 0.05  # the stop within the budget
+
+
+def test_suspend_at_offline_summary_has_the_stop():
+    """Flexarm run's summary of a commanded suspend: where and how far the stop went, in range."""
+    from flexarm_tools.summary import summarize
+
+    off = run_scenario(load(resolve_scenario("nis_collision"), ["collision=null", "suspend_at=1.2"]))
+    stop = summarize(off.run_data())["stop"]
+    assert stop["start_time_s"] == pytest.approx(1.2) and stop["mode"] == "SUSPENDED"
+    assert 0.005 < stop["distance_m"] < 0.1 and stop["settle_time_s"] < 0.8
+    assert max(stop["deflection_ratio_peak"]) <= 0.05 and not stop["left_range"]
+
+
 def test_runner_stops_at_the_range_check_like_the_plant():
     """hard_collision: 1 N s bends beam 1 past 30 %: the run ends there with the plant's message."""
     off = run_scenario(load(resolve_scenario("hard_collision")))
