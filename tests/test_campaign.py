@@ -25,6 +25,7 @@ pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[1]
 FLEXARM = ROOT / "ros2_ws" / "bin" / "flexarm"
+SCENARIOS = ROOT / "ros2_ws" / "config" / "scenarios"
 SMALL = """
 name: small
 base: nis_collision
@@ -101,7 +102,11 @@ def _check_report(out: Path, runs: int, free: int) -> None:
     rg = nis["range"]
     assert rg["hits_out_of_range_runs"] == [r["run_id"] for r in res if r.get("hit_out_of_range")]
     assert rg["reaction_out_of_range_runs"] == [r["run_id"] for r in res if r.get("reaction_out_of_range")]
-    assert all("collision_alone_deflection_peak" in r for r in hits)
+    # the counterfactual is asked only of the runs that left the model, and it decides who left it
+    for r in hits:
+        left = max(r["deflection_peak"]) > 0.05 or r["stopped_by_range_check"]
+        assert (r["collision_alone_deflection_peak"] is not None) == left
+        assert r["hit_out_of_range"] + r["reaction_out_of_range"] == left
     assert (out / "report.md").is_file() and (out / "detection.png").stat().st_size > 1000
     # the truth: every hit is a real impulse at its drawn place; the NIS detects them at once
     assert all(r["detectors"]["nis"]["detected"] for r in hits)
@@ -272,8 +277,8 @@ def test_range_accounting_counts_each_run_where_it_belongs():
     res = [evaluate_run(s, ["nis"], 0.005) for s in (hit(0, 0.03), hit(1, 0.3), free)]
     assert not any(r.get("error") for r in res), [r.get("error") for r in res]
     small, big, quiet = res
-    assert max(small["collision_alone_deflection_peak"]) < 0.05 and not small["hit_out_of_range"]
-    assert max(small["deflection_peak"]) <= 0.05 and not small["reaction_out_of_range"]
+    assert max(small["deflection_peak"]) <= 0.05 and small["collision_alone_deflection_peak"] is None
+    assert not small["hit_out_of_range"] and not small["reaction_out_of_range"]
     assert max(big["collision_alone_deflection_peak"]) > 0.05 and big["hit_out_of_range"]
     assert not big["reaction_out_of_range"]  # counted once, where it belongs
     assert not quiet["hit_out_of_range"] and not quiet["reaction_out_of_range"]
@@ -282,3 +287,25 @@ def test_range_accounting_counts_each_run_where_it_belongs():
     assert rg["hits_out_of_range_runs"] == [1] and rg["reaction_out_of_range_runs"] == []
     # the stop's figures are in the results
     assert small["stop_distance_mm"] is not None and small["stop_settle_s"] is not None
+
+
+def test_a_contact_the_stop_keeps_inside_is_evidence_though_motors_off_would_leave():
+    """The outcome comes first: motors off is not the least a reaction can do against a post.
+
+    obstacle_link2: with the motors off from the first contact the arm's momentum carries beam 2
+    into the post, past 5 %; the budgeted stop brakes and keeps the run inside. The run is then
+    neither out of range (its holds count), and the counterfactual is not run at all.
+    """
+    from flexarm_launch.campaign import collision_alone_peak, evaluate_run
+    from flexarm_launch.campaign_spec import RunSpec
+    from flexarm_launch.scenario import load
+
+    sc = load(SCENARIOS / "obstacle_link2.yaml", ["duration=2.0"]).data
+    spec = RunSpec(0, "obstacle", 7, 2, 0.2, 1.4, None, sc)
+    r = evaluate_run(spec, ["nis"], 0.005)
+    assert r.get("error") is None, r.get("error")
+    assert r["contact"] and r["detectors"]["nis"]["detected"]
+    assert max(r["deflection_peak"]) <= 0.05
+    assert not r["hit_out_of_range"] and not r["reaction_out_of_range"]
+    assert r["collision_alone_deflection_peak"] is None
+    assert max(collision_alone_peak(spec, 0.001)) > 0.05

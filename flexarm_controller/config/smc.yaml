@@ -150,10 +150,10 @@
     lost_estimate_damping: [0.7, 0.18]
     # --- stops within a deflection budget (beyond the paper; core/stop.py, issue #23) ---
     # "budget": the suspend (collision or request), the retract, the compliant reaction and the safety
-    # stop brake by a deflection-constrained optimal stop: one QP on the model linearised at the arm's
-    # configuration (torque blocks over stop_horizon, tool error to the target as objective, |u_i| <=
-    # (1 - stop_model_margin) x deflection_budget x l_i as constraint), followed with the hold LQR's gain,
-    # then the usual law. "torque_limit": the law at once (the hold LQR or the damped stop brake at the
+    # stop brake by a deflection-constrained optimal stop: a tool reference for the hold LQR, planned by one
+    # QP on the closed loop linearised at the arm's configuration (the reference's acceleration in blocks
+    # over stop_horizon, tool error to the target as objective, |u_i(l_i)| <= (1 - stop_model_margin) x
+    # deflection_budget x l_i and the torque limit as constraints), then the usual law. "torque_limit": the law at once (the hold LQR or the damped stop brake at the
     # torque limit; before issue #23): a suspend from full line speed bends beam 1 by 12-16 %.
     stop_method: "budget"
     # max |u_i| / l_i of both beams (the small-deflection range of eqs. 1-2 is ~5 %, design.md)
@@ -163,12 +163,14 @@
     # truth with E +-6 % and tip masses +-10 %)
     stop_model_margin: 0.25
     stop_horizon: 0.6          # s: the plan's length (from full line speed the tool is back within 2 mm by ~0.3 s)
-    stop_block: 0.02           # s: the plan's torque is constant over blocks this long (30 blocks: 60 QP variables)
+    stop_block: 0.02           # s: the reference's acceleration is constant over blocks this long (30 blocks: 60 QP variables)
     # After a collision the estimate's beam states carry the impact for 20-30 ms (measured on an N = 6
     # truth: 2.7 m/s of estimated tip rate 10 ms after a 0.1 N s hit on link 1 where the beam had 0.4): the
-    # arm coasts this long (s) on the command it had (held, open loop) before its stop is planned from the
+    # arm coasts this long (s) with zero torque (motors off, open loop) before its stop is planned from the
     # settled estimate. A plan from the unsettled estimate, or the tracking law fed with it (+-20 N m),
-    # bent the beams past 5 % after hits that alone stay at 3-4 % (measured; 10 and 20 ms: too short).
+    # bent the beams past 5 % after hits that alone stay at 3-4 % (measured; 10 and 20 ms: too short); the
+    # command held instead of zero can already be the law's answer to the hit (up to the torque limit).
+    # A sustained contact is different (the arm coasts on into the post): the obstacle scenarios set 0.
     stop_coast_time: 0.03
     # receding horizon: the stop is planned again from the estimate this often (s) until stop_horizon has
     # passed (each plan starts from the estimate, so the filter model's error does not accumulate); 0: once

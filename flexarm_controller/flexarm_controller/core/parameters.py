@@ -332,7 +332,7 @@ SMC_PARAMETERS: tuple[Param, ...] = (
         "stop_coast_time",
         "double",
         0.03,
-        "after a collision the arm coasts this long on its last command before its stop is "
+        "after a collision the arm coasts this long with zero torque before its stop is "
         "planned (the estimate settles)",
         "s",
         ge=0.0,

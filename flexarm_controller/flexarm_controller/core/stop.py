@@ -35,7 +35,7 @@ rigid inverse kinematics of r (eqs. 37-40, linearised). Over the stop's horizon:
 The controller (core/controller.py) plans a stop when it begins and plans it again every
 ``replan_period`` from the newest estimate until its end, k_end = start + ``horizon`` (a
 shrinking horizon: every plan is at rest at the target by the same k_end), then the usual law
-holds the target. After a collision the arm first coasts ``coast_time`` on its last command,
+holds the target. After a collision the arm first coasts ``coast_time`` with zero torque,
 because the estimate of the first 20-30 ms after an impact carries the impact in its beam states.
 A first plan that predicts more than the whole budget finds the arm already out of the model's
 range (a hit the model cannot carry): the controller then stops with the usual law at once.

@@ -7,9 +7,11 @@
 #
 # Collisions the model can carry (issue #23): a hit is evidence only while the small-deflection
 # model of eqs. (1)-(2) is the physics (beam deflection <= 5 % of l_i). Link 2 is ~5x lighter than
-# link 1 and the same impulse bends it ~3x more, so each link has its own range: link 1 0.02-0.06
-# N s, link 2 0.006-0.015 N s (measured on this truth, arm at full line speed: the hit alone, without
-# a reaction, peaks at 1.5-3.8 % / 2.6-4.1 %; 0.09 N s on link 1 or 0.025 N s on link 2 reach 5 %).
+# link 1 and the same impulse bends it ~3x more, so each link has its own range: link 1 0.04-0.08
+# N s, link 2 0.008-0.018 N s. Measured on this truth (shipped campaign, 140 hits): every link-1 draw
+# and link-2 draws below ~0.016 N s stay inside by themselves (the hit alone, motors off from the
+# impact, peaks below 5 %); the top of the link-2 range crosses 5 % at some places and times and is
+# kept on purpose, so that the campaign shows the boundary (6 of the 140 hits).
 # A draw outside the model is still run, warned about and counted apart (summary.json range:
 # hits_out_of_range; reaction_out_of_range counts what the product's own stop took out of it).
 # 70 of the 230 runs (30 %) are obstacle runs: the arm runs into a post (a sustained contact).

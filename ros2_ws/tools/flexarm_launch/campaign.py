@@ -89,20 +89,26 @@ def collision_alone_peak(spec: RunSpec, dt: float) -> list[float]:
 def _range_accounting(spec: RunSpec, out: dict[str, Any], run: Any, k_c: int | None, dt: float) -> None:
     """``hit_out_of_range`` / ``reaction_out_of_range`` of one run (campaign_report, issue #23).
 
-    A hit or contact is out of range if it alone (``collision_alone_peak``: motors off from the
-    impact on) bends a beam past 5 %: a draw the model cannot carry. Otherwise the reaction is
-    out of range if the run passes 5 %. Collision-free runs: the product's own motion (and the
-    stop of a false alarm) is the reaction.
+    A run whose beams stay within 5 % is inside the model: evidence, whatever the hit was. A run
+    that passes 5 % (or that the plant's range check stopped) is then asked why, by the
+    counterfactual ``collision_alone_peak`` (the same run, motors off from the impact or first
+    contact on): if that passes 5 % too, the hit or contact is out of range by itself (a draw the
+    model cannot carry, ``hit_out_of_range``); if it does not, the product's own reaction took
+    the run out (``reaction_out_of_range``). The counterfactual is run only for runs that left.
+    Why the outcome comes first: motors off is not the least any reaction can do against a post
+    (the arm's momentum carries it on into the post, and a stop that brakes does less), so a
+    contact that would leave with motors off but stays in under the product's stop is evidence.
+    Collision-free runs: the product's own motion (and the stop of a false alarm) is the reaction.
     """
     peak = float(np.max(run.deflection)) if len(run.deflection) else 0.0
+    left = peak > RANGE_LIMIT or bool(run.stopped_by_range_check)
+    out["collision_alone_deflection_peak"] = None
     out["hit_out_of_range"] = False
-    if spec.kind in ("hit", "obstacle") and k_c is not None:
+    if left and spec.kind in ("hit", "obstacle") and k_c is not None:
         alone = collision_alone_peak(spec, dt)
         out["collision_alone_deflection_peak"] = alone
         out["hit_out_of_range"] = max(alone) > RANGE_LIMIT
-    out["reaction_out_of_range"] = (not out["hit_out_of_range"]) and (
-        peak > RANGE_LIMIT or bool(run.stopped_by_range_check)
-    )
+    out["reaction_out_of_range"] = left and not out["hit_out_of_range"]
 
 
 def evaluate_run(spec: RunSpec, detectors: list[str], window_s: float) -> dict[str, Any]:

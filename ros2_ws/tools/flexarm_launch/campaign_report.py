@@ -28,10 +28,10 @@ Per detector (``summary.json``: ``{"nis": {...}, "paper": {...}}``):
   rate and delays from the first true contact, link right, position error, hold error;
 * ``range``: the runs' peak beam deflection (p95, max; share beyond 5 % of l_i), peak bending
   stress, range stops — the figures that say whether the runs are evidence at all — and who
-  left the model: ``hits_out_of_range`` (the hit or contact itself passes 5 %: a draw the model
-  cannot carry; for a hit, the same run without a reaction says so) and
-  ``reaction_out_of_range`` (it did not, the run did: the product's stop or motion took it out),
-  each with its run ids;
+  left the model, among the runs that passed 5 %: ``hits_out_of_range`` (the same run with the
+  motors off from the impact or first contact passes 5 % too: a draw the model cannot carry)
+  and ``reaction_out_of_range`` (it does not: the product's stop or motion took the run out),
+  each with its run ids (``campaign._range_accounting``);
 * ``stops``: the stops' distance (the farthest the true tool got from where the stop began) and
   settling time (within 5 mm of where it ends), p50 / p95 / max over the runs that stopped.
 
@@ -423,7 +423,8 @@ def write_report(
                 f"{f(o['contact_force_N_max'])} |"
             )
     if first is not None:
-        rg = first["range"]
+        rg = first["range"]  # the range figures are per run, the same under every detector
+        chosen = summary.get(c["detector"], first)  # the hold belongs to the detector that reacted
         lines += [
             "",
             "## Range of the model",
@@ -437,8 +438,9 @@ def write_report(
             f"Hits (or contacts) out of range by themselves: {rg['hits_out_of_range']} "
             f"{_ids(rg['hits_out_of_range_runs'])}; runs the reaction took out of range: "
             f"{rg['reaction_out_of_range']} {_ids(rg['reaction_out_of_range_runs'])}. "
-            f"Hold error p95 over the hits inside the model {f(first['hold_error_mm_p95'])} mm, over all "
-            f"hit runs {f(first['hold_error_mm_p95_all_runs'])} mm.",
+            f"Hold error p95 ({c['detector']}'s reactions) over the hits inside the model "
+            f"{f(chosen['hold_error_mm_p95'])} mm, over all hit runs "
+            f"{f(chosen['hold_error_mm_p95_all_runs'])} mm.",
         ]
         st = first["stops"]
         if st["runs"]:
