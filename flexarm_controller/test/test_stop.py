@@ -298,3 +298,24 @@ def test_suspend_at_requests_a_suspend_at_its_sample_only(model):
     assert modes.index(Mode.SUSPENDED) == 250 and ctrl.supervisor.suspend_count == 1
     never = TipController(model, load_config())
     assert all(never.step(k * model.dt, v).mode is Mode.TRACKING for k in range(300))
+
+
+@pytest.mark.parametrize("relative", [0.0, 0.03, -0.04, math.pi - 0.02])
+def test_a_stop_at_the_singular_arm_falls_back_to_the_usual_law(model, relative):
+    """Stretched or folded (sin(theta2 - theta1) ~ 0): no tool-point plan; the law stops it, it says so.
+
+    The planner refuses with StopUnavailable (its rigid inverse kinematics is singular there); the
+    controller counts the stop in ``stops_unplanned``, notes why, and its step never raises.
+    """
+    ctrl = TipController(model, load_config())
+    v = model.state(theta=(0.4, 0.4 + relative))
+    with pytest.raises(ValueError, match="stretched or folded"):
+        _planner(model, ctrl).plan(0, v, TipReference(model.tip_position(v), np.zeros(2), np.zeros(2)), None)
+    outs = []
+    for k in range(40):
+        if k == 5:
+            assert ctrl.set_suspend(True)[0]
+        outs.append(ctrl.step(k * model.dt, v))
+    assert ctrl.stops_unplanned == 1 and ctrl.stop_plan is None and ctrl._stop is None
+    assert "no budgeted stop" in ctrl.stop_note and "stretched or folded" in ctrl.stop_note
+    assert outs[-1].mode is Mode.SUSPENDED and all(np.all(np.isfinite(o.f)) for o in outs)

@@ -208,6 +208,7 @@ class TipController:
                 raise ConfigError(str(exc).split(":")[0], str(exc)) from exc
         self.stops_planned = 0  # stops that got a plan
         self.stops_out_of_range = 0  # stops that found the arm out of range (the usual law instead)
+        self.stops_unplanned = 0  # stops no plan could be made for (a singular arm): the usual law
         self.stop_plans = 0  # plans solved (replans included)
         self._in_step = False
         self.recovering = False  # the recovery law is active (SUSPENDED only)
@@ -474,7 +475,17 @@ class TipController:
         t = k * self.dt
         first = plan is None
         ref = job.start.sample(t) if first else plan.sample(t)
-        plan = self.stop_planner.plan(k, v_hat, ref, job.target, end=job.k_end)
+        try:
+            plan = self.stop_planner.plan(k, v_hat, ref, job.target, end=job.k_end)
+        except ValueError as exc:  # StopUnavailable (a singular arm), or the QP found no solution
+            # No plan to follow: the usual law stops the arm from here (as stop_method torque_limit);
+            # counted, and said once, never a crash of the control step.
+            self._stop = self.stop_plan = None
+            self.stops_unplanned += 1
+            self.stop_note = (
+                f"{job.why}: no budgeted stop at t = {t:.3f} s ({exc}); the usual law stops the arm"
+            )
+            return
         self.stop_plan = plan
         period = int(round(self.cfg.stop_replan_period / self.dt))
         job.next_plan = k + period if period > 0 else job.k_end

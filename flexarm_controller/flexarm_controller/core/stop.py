@@ -98,6 +98,13 @@ _TOOL_CHECK = 0.010
 #: points along each beam (fractions of l_i) whose deflection the plan bounds: the guided tip, where
 #: |u_i| peaks for the modes a stop excites (bounding l_i / 2 as well changed no measured peak)
 _DEFLECTION_POINTS = (1.0,)
+#: no programme within this of the stretched (theta2 - theta1 = 0) or folded (pi) arm: the rigid
+#: inverse kinematics the plan linearises (det J = L1 L2 sin(theta2 - theta1)) is singular there
+_SINGULAR_MARGIN = 0.05  # rad
+
+
+class StopUnavailable(ValueError):
+    """No budgeted stop can be planned here (the arm at a kinematic singularity)."""
 
 
 @dataclass(frozen=True)
@@ -431,7 +438,10 @@ class BudgetedStop:
         self._programmes: dict[int, _Programme] = {}
         self.built_late = 0
         for r in relative_angles:
-            self._programme(float(r))
+            try:
+                self._programme(float(r))
+            except StopUnavailable:
+                pass  # a motion through the singularity: a stop there falls back (controller)
         self.built_late = 0  # programmes built at a stop (outside the start-up grid)
 
     @property
@@ -443,6 +453,11 @@ class BudgetedStop:
         b = int(round(relative_angle / self.step))
         prog = self._programmes.get(b)
         if prog is None:
+            if abs(math.sin(b * self.step)) < math.sin(_SINGULAR_MARGIN):
+                raise StopUnavailable(
+                    f"relative angle {relative_angle:.3f} rad: the arm is (nearly) stretched or folded, "
+                    "where the tool-point stop is singular"
+                )
             prog = _Programme(self.model, self.settings, self.K, b * self.step)
             self._programmes[b] = prog
             self.built_late += 1
@@ -462,6 +477,20 @@ class BudgetedStop:
         the base frame); the stop's reference continues from it. ``end``: the sample index by
         which the stop is to be at rest (default: k0 + horizon).
         """
+        prog, rot, Rt, s0 = self._start(v_hat, reference)
+        tgt = None if target is None else np.asarray(target, dtype=float).reshape(2)
+        t_rel = None if tgt is None else Rt @ tgt - prog.tool_lin
+        t = time.perf_counter()
+        a, slack = prog.solve(
+            s0, t_rel, Rt @ np.asarray(reference.ddp, dtype=float), None if end is None else end - k0
+        )
+        ms = 1e3 * (time.perf_counter() - t)
+        return StopPlan(prog, k0, float(self.model.dt), rot, s0, a, slack, tgt, self.settings.plan_budget, ms)
+
+    def _start(
+        self, v_hat: np.ndarray, reference: TipReference
+    ) -> tuple[_Programme, float, np.ndarray, np.ndarray]:
+        """The programme of v̂'s relative angle, the rotation into it and the augmented start state."""
         m = self.model
         v = np.asarray(v_hat, dtype=float).reshape(int(m.n_state))
         th = v[m.idx_theta]
@@ -477,14 +506,7 @@ class BudgetedStop:
                 Rt @ np.asarray(reference.dp, dtype=float),
             ]
         )
-        tgt = None if target is None else np.asarray(target, dtype=float).reshape(2)
-        t_rel = None if tgt is None else Rt @ tgt - prog.tool_lin
-        t = time.perf_counter()
-        a, slack = prog.solve(
-            s0, t_rel, Rt @ np.asarray(reference.ddp, dtype=float), None if end is None else end - k0
-        )
-        ms = 1e3 * (time.perf_counter() - t)
-        return StopPlan(prog, k0, float(m.dt), rot, s0, a, slack, tgt, self.settings.plan_budget, ms)
+        return prog, rot, Rt, s0
 
 
 def relative_angles_of(trajectory: Any, kinematics: Any, dt: float = 0.01) -> list[float]:
