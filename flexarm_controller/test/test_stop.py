@@ -319,3 +319,27 @@ def test_a_stop_at_the_singular_arm_falls_back_to_the_usual_law(model, relative)
     assert ctrl.stops_unplanned == 1 and ctrl.stop_plan is None and ctrl._stop is None
     assert "no budgeted stop" in ctrl.stop_note and "stretched or folded" in ctrl.stop_note
     assert outs[-1].mode is Mode.SUSPENDED and all(np.all(np.isfinite(o.f)) for o in outs)
+
+
+def test_predict_tells_a_gentle_reference_from_a_violent_one(model):
+    """BudgetedStop.predict: the closed loop on a given reference, as the plans see it.
+
+    At rest on its own reference the arm stays put (no deflection, no torque); at line speed a
+    reference that jumps to rest (eq. 55 at full speed) is predicted far past the budget, which
+    is why the stops are planned (and why a retract's own quintic is taken only when it keeps it).
+    """
+    from flexarm_controller.core.trajectory import FixedPoint
+
+    ctrl = TipController(model, load_config())
+    planner = _planner(model, ctrl)
+    kin = TwoLinkKinematics(model.L1, model.L2)
+    line = straight_line(0.5, 2.0)
+    p0 = line.sample(0.0).p
+    v_rest = model.state(theta=tuple(kin.inverse(p0)))
+    peak, torque = planner.predict(0, v_rest, FixedPoint(p0))
+    assert peak.max() < 1e-3 * BUDGET and torque < 1e-2  # (the linearisation is 0.05 rad off at most)
+    ref = line.sample(1.0)
+    jr = kin.joint_reference(ref)
+    v_fast = model.state(theta=tuple(jr.theta), dtheta=tuple(jr.dtheta))
+    peak, torque = planner.predict(1000, v_fast, FixedPoint(ref.p))
+    assert peak.max() > 2 * BUDGET

@@ -49,6 +49,7 @@ class _StopJob:
     next_plan: int
     start: Trajectory  # the reference the arm followed when the stop began (its first plan starts on it)
     coast_torque: np.ndarray  # N m, the command while coasting (the last one before the stop)
+    usual: Trajectory | None = None  # the retract's own quintic, taken if it keeps the budget
     plans: int = 0
 
 
@@ -209,6 +210,8 @@ class TipController:
         self.stops_planned = 0  # stops that got a plan
         self.stops_out_of_range = 0  # stops that found the arm out of range (the usual law instead)
         self.stops_unplanned = 0  # stops no plan could be made for (a singular arm): the usual law
+        self.stops_by_law = 0  # retracts whose own quintic was predicted to keep the budget (no plan)
+        self._usual: Trajectory | None = None
         self.stop_plans = 0  # plans solved (replans included)
         self._in_step = False
         self.recovering = False  # the recovery law is active (SUSPENDED only)
@@ -448,7 +451,7 @@ class TipController:
             start = self.supervisor.trajectory
         held = self._last_f if coast_torque is None else np.asarray(coast_torque, dtype=float)
         self._stop = _StopJob(
-            why, tgt, k, k + coast_n, k + coast_n + horizon, k + coast_n, start, held.copy()
+            why, tgt, k, k + coast_n, k + coast_n + horizon, k + coast_n, start, held.copy(), self._usual
         )
         self.stop_plan = None
 
@@ -475,6 +478,8 @@ class TipController:
         t = k * self.dt
         first = plan is None
         ref = job.start.sample(t) if first else plan.sample(t)
+        if first and job.usual is not None and self._usual_keeps_budget(k, v_hat, job):
+            return
         try:
             plan = self.stop_planner.plan(k, v_hat, ref, job.target, end=job.k_end)
         except ValueError as exc:  # StopUnavailable (a singular arm), or the QP found no solution
@@ -517,6 +522,38 @@ class TipController:
             f"{100 * plan.predicted_peak[0]:.2f} / {100 * plan.predicted_peak[1]:.2f} %, tool travel "
             f"{1e3 * plan.predicted_travel:.1f} mm{over} (QP {plan.solve_ms:.2f} ms)"
         )
+
+    def _usual_keeps_budget(self, k: int, v_hat: np.ndarray, job: _StopJob) -> bool:
+        """Take the retract's own reference (stop_method torque_limit's) where it keeps the budget.
+
+        A retract exists to release a contact. Its plan starts on the interrupted motion and must
+        first brake the reference (~10 mm further into the post from 0.33 m/s at the plan's
+        acceleration bound) before it can back off; a beam that rebounds off the post then
+        touches it again (obstacle_link2: three re-contacts, the last 120 ms after the detection).
+        The retract's own quintic starts at the hold point (eq. 55) and pulls back at once; where
+        the arm is blocked by the post that costs little deflection. So the first plan's sample
+        predicts the quintic on the plans' linear closed loop (``BudgetedStop.predict``) and takes
+        it if its peak is within ``deflection_budget`` and its torque within the limit (the
+        prediction is linear: a saturating law is not what it predicts). A plan rides its bound,
+        so it keeps ``stop_model_margin``; a law's peak does not, so the check takes the whole
+        budget. Measured (obstacle_link2, retract): released in 16 ms on the filter's model and
+        20 ms on an N = 6 truth, peaks 3.7 / 1.8 % and 3.4 / 2.8 %; a retract after an impulse at
+        line speed predicts > 20 % and is planned.
+        """
+        assert self.stop_planner is not None and job.usual is not None
+        peak, torque = self.stop_planner.predict(k, v_hat, job.usual)
+        b = self.cfg.deflection_budget
+        if float(peak.max()) > b or torque > 1.0:
+            return False
+        self.supervisor.trajectory = job.usual
+        self._stop = self.stop_plan = None
+        self.stops_by_law += 1
+        self.stop_note = (
+            f"{job.why}: the retract's own reference keeps the budget at t = {k * self.dt:.3f} s "
+            f"(predicted peak {100 * peak[0]:.2f} / {100 * peak[1]:.2f} % <= {100 * b:.1f} %, torque "
+            f"{100 * torque:.0f} % of the limit): no plan needed"
+        )
+        return True
 
     def _law(self, k: int, v_hat: np.ndarray, v_e: np.ndarray) -> LawOutput:
         """The law of the current mode for one sample."""
@@ -603,10 +640,12 @@ class TipController:
             )
             if reference is not None and self.stop_planner is not None:
                 # the budgeted stop moves the tool there; the reference rests at the point (eq. 55)
+                self._usual = reference
                 reference = FixedPoint(reference.points[-1], self.cfg.min_replan_time)
                 note = note.split(" by t = ")[0] + " (the budgeted stop's plan sets the timing)"
         ok, msg = self._suspend(t_d, hp.point, "collision", reference)
         if not ok:
+            self._usual = None
             self.collisions_ignored += 1
             return msg
         self.compliant = reaction == "compliant"
@@ -614,6 +653,7 @@ class TipController:
             # coast first (the estimate settles); compliant: to rest within the budget, then yield
             target = None if self.compliant else self._stop.target
             self._request_plan("collision", target, coast=True, coast_torque=np.zeros(2))
+        self._usual = None
         return f"{msg}; {hp.describe()}; reaction {reaction}" + (f": {note}" if note else "")
 
     def notify_collision(self, t_detect: float, t_onset: float | None = None) -> tuple[bool, str]:

@@ -508,6 +508,23 @@ class BudgetedStop:
         )
         return prog, rot, Rt, s0
 
+    def predict(self, k0: int, v_hat: np.ndarray, reference: Trajectory) -> tuple[np.ndarray, float]:
+        """What the hold LQR does following ``reference`` from v̂ of sample k0 (the usual law's stop).
+
+        The same linear closed loop as the plans, the reference given instead of optimised (its
+        acceleration averaged over each block). Returns the predicted peak deflection ratio per
+        beam, from ``_CONSTRAIN_FROM`` on, and the peak torque in units of the torque limit (> 1:
+        the law would saturate, where the linear prediction no longer holds).
+        """
+        t0 = k0 * float(self.model.dt)
+        prog, _, Rt, s0 = self._start(v_hat, reference.sample(t0))
+        blk_s = prog.blk * prog.dt
+        a = np.concatenate([Rt @ reference.sample(t0 + (j + 0.5) * blk_s).ddp for j in range(prog.nb)])
+        d = np.abs(prog.D_phi @ s0 + prog.D_g @ a).reshape(-1, prog.n_rows_per_check)
+        f = np.abs(prog.F_phi @ s0 + prog.F_g @ a)
+        peak = np.array([d[:, prog.beam_of_row == i].max() for i in (0, 1)]) * self.settings.plan_budget
+        return peak, float(f.max())
+
 
 def relative_angles_of(trajectory: Any, kinematics: Any, dt: float = 0.01) -> list[float]:
     """theta2 - theta1 (rad) along a trajectory's reference (IK of eqs. 37-40), sampled every dt s."""
