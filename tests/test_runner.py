@@ -66,13 +66,20 @@ def test_suspend_at_in_the_graph_equals_offline(tmp_path):
 
 def test_suspend_at_offline_summary_has_the_stop():
     """Flexarm run's summary of a commanded suspend: where and how far the stop went, in range."""
+    from flexarm_launch.report_lines import summary_lines
     from flexarm_tools.summary import summarize
 
     off = run_scenario(load(resolve_scenario("nis_collision"), ["collision=null", "suspend_at=1.2"]))
-    stop = summarize(off.run_data())["stop"]
+    s = summarize(off.run_data())
+    stop = s["stop"]
     assert stop["start_time_s"] == pytest.approx(1.2) and stop["mode"] == "SUSPENDED"
     assert 0.005 < stop["distance_m"] < 0.1 and stop["settle_time_s"] < 0.8
     assert max(stop["deflection_ratio_peak"]) <= 0.05 and not stop["left_range"]
+    # the tracking figures end where the commanded suspend begins (no collision event here)
+    assert s["collision_events"] == 0 and s["tracking"]["end_time_s"] == pytest.approx(1.199)
+    assert s["tracking"]["max_m"] < 0.005
+    line = next(x for x in summary_lines(s) if x.startswith("stop (SUSPENDED) from t = 1.200 s"))
+    assert f"{1e3 * stop['distance_m']:.1f} mm on" in line
 
 
 def test_runner_stops_at_the_range_check_like_the_plant():

@@ -109,6 +109,20 @@ def summary_lines(
         if text:
             lines.append("; ".join(text))
         lines.extend(f"warning: {w}" for w in rng.get("warnings") or [])
+    stop = summary.get("stop") or None
+    if stop is not None and _num(stop.get("distance_m")):
+        settle = stop.get("settle_time_s")
+        how = (
+            f"settled within {1e3 * stop['settle_radius_m']:.0f} mm after {settle:.3f} s"
+            if _num(settle)
+            else "never settled"
+        )
+        speed = stop.get("tool_speed_at_start_m_s")
+        at = f" at {speed:.2f} m/s" if _num(speed) else ""
+        lines.append(
+            f"stop ({stop['mode']}) from t = {stop['start_time_s']:.3f} s{at}: the tool went "
+            f"{1e3 * stop['distance_m']:.1f} mm on, {how}"
+        )
     ctl = summary.get("controller") or None
     if ctl is not None:
         modes = ctl.get("modes") or []

@@ -272,6 +272,16 @@ def _range(g: _Truth, yield_stress: float | None, origin: int) -> dict[str, Any]
 STOP_SETTLE_M = 0.005
 
 
+def _first_left_tracking(run: RunData) -> int | None:
+    """Stamp (ns) of the first controller status not TRACKING, None if there is none."""
+    n = len(run.status_t)
+    if not n or len(run.status_mode) != n:
+        return None
+    st, mode = _sort(np.asarray(run.status_t, dtype=np.int64), np.array(list(run.status_mode), dtype=object))
+    left = np.flatnonzero(mode != "TRACKING")
+    return int(st[left[0]]) if len(left) else None
+
+
 def _stop(run: RunData, t: np.ndarray, tip: np.ndarray, g: _Truth, origin: int) -> dict[str, Any] | None:
     """The first stop (the controller leaving TRACKING): its distance, settling time and range."""
     n = len(run.status_t)
@@ -360,7 +370,8 @@ def summarize(
     """Return the figures of merit of a run (JSON-ready; lengths in m, times in s, torques in N·m).
 
     * ``tracking``: RMS / max / final tip error against the reference over the tracking
-      phase (samples stamped before the first CollisionEvent; all samples without one).
+      phase (samples stamped before the first CollisionEvent and before the controller's
+      first status other than TRACKING, e.g. a commanded suspend; all samples without either).
     * ``first_collision_event``: stamp, method, statistic, threshold, link of the first event.
     * ``ground_truth_collision_time_s``: first ArmState with ``collision_applied``.
     * ``impact``: the ground-truth impact, the first ArmState with ``collision_applied`` or
@@ -406,6 +417,9 @@ def summarize(
     ref_src, et, err = tracking_error(t, tip, ref_t, ref_xy, line_d)
     first = run.events[0] if run.events else None
     phase = et < first.t_ns if first is not None else np.ones(len(et), dtype=bool)
+    t_left = _first_left_tracking(run)
+    if t_left is not None:  # a commanded suspend (set_suspend, suspend_at) ends the tracking too
+        phase &= et < t_left
     e_phase = err[phase]
     tracking = {
         "reference_source": ref_src,
