@@ -324,7 +324,7 @@ SMC_PARAMETERS: tuple[Param, ...] = (
         "stop_block",
         "double",
         0.02,
-        "the planned stop's torque is constant over blocks this long",
+        "the planned stop's reference acceleration is constant over blocks this long",
         "s",
         gt=0.0,
     ),
