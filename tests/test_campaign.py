@@ -104,7 +104,7 @@ def _check_report(out: Path, runs: int, free: int) -> None:
     assert rg["reaction_out_of_range_runs"] == [r["run_id"] for r in res if r.get("reaction_out_of_range")]
     # the counterfactual is asked only of the runs that left the model, and it decides who left it
     for r in hits:
-        left = max(r["deflection_peak"]) > 0.05 or r["stopped_by_range_check"]
+        left = bool(max(r["deflection_peak"]) > 0.05 or r["stopped_by_range_check"])
         assert (r["collision_alone_deflection_peak"] is not None) == left
         assert r["hit_out_of_range"] + r["reaction_out_of_range"] == left
     assert (out / "report.md").is_file() and (out / "detection.png").stat().st_size > 1000
