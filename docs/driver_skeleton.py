@@ -35,6 +35,7 @@ Two ways to put it in the graph (README, "Replacing the simulator"):
 
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -43,7 +44,7 @@ import numpy as np
 from flexarm_sim.hardware import DriverError, HardwareInterface, OutOfRange, Sample, SampleGrid
 from numpy.typing import NDArray
 
-__all__ = ["ArmBus", "Calibration", "LoopbackBus", "RealArmDriver"]
+__all__ = ["ArmBus", "Calibration", "LoopbackArmDriver", "LoopbackBus", "RealArmDriver"]
 
 
 class ArmBus(Protocol):
@@ -152,10 +153,14 @@ class LoopbackBus:
     """A stand-in bus with a virtual clock (``advance``): each frame is the next sample after the clock.
 
     The "arm" is two undamped unit inertias (θ'' = command), enough to see torque go in and
-    angles come out; strain stays at zero volts above the offset.
+    angles come out; strain stays at zero volts above the offset. ``wall_clock``: the clock is
+    wall time instead (``time.monotonic_ns`` from ``t0_ns`` on), and ``wait_frame`` blocks until
+    the frame exists, as hardware does: a loop that is late finds the newest frame and skips.
     """
 
-    def __init__(self, t0_ns: int = 5 * 10**15) -> None:
+    def __init__(self, t0_ns: int = 5 * 10**15, wall_clock: bool = False) -> None:
+        self.wall_clock = wall_clock
+        self._m0 = time.monotonic_ns()
         self.t_ns = t0_ns  # any origin: a hardware clock
         self.t0_ns = t0_ns
         self.dt_ns = 0
@@ -170,6 +175,13 @@ class LoopbackBus:
 
     def wait_frame(self, after_ns: int, timeout_s: float) -> tuple[int, NDArray[np.float64]]:  # noqa: D102
         k_after = -1 if after_ns < self.t0_ns else (after_ns - self.t0_ns) // self.dt_ns
+        if self.wall_clock:  # block until the next frame exists on the wall clock
+            due = self.t0_ns + (k_after + 1) * self.dt_ns
+            if due - self.now_ns() > timeout_s * 1e9:
+                raise TimeoutError(f"no frame within {timeout_s} s")
+            while self.now_ns() < due:
+                time.sleep(max(0.0, (due - self.now_ns()) * 1e-9 - 50e-6))
+            self.t_ns = self.now_ns()
         k = max(k_after + 1, (self.t_ns - self.t0_ns) // self.dt_ns)
         for _ in range(k - max(k_after, 0)):  # the arm moved on while we waited
             self.rate = self.rate + self.command * self.dt_ns * 1e-9
@@ -186,6 +198,8 @@ class LoopbackBus:
         self.sent.append(self.command)
 
     def now_ns(self) -> int:  # noqa: D102
+        if self.wall_clock:
+            return self.t0_ns + time.monotonic_ns() - self._m0
         return self.t_ns
 
     def advance(self, ns: int) -> None:
@@ -194,6 +208,33 @@ class LoopbackBus:
 
     def close(self) -> None:  # noqa: D102
         self.is_open = False
+
+
+class LoopbackArmDriver(RealArmDriver):
+    """The skeleton on a wall-clock loopback bus: a driver to try the graph with, no hardware needed.
+
+    ``flexarm launch paper_tracking --hardware docs/driver_skeleton.py:LoopbackArmDriver
+    --hardware-params PARAMS --mode realtime`` (PARAMS: ``dt: 0.001``; ``clock: virtual`` for a
+    deterministic lockstep run) or ``ros2 run flexarm_sim
+    driver --ros-args -p hardware:=docs/driver_skeleton.py:LoopbackArmDriver ...``. Its samples
+    come on the bus's wall clock (origin 5e15 ns): late writes are counted by the base class.
+    """
+
+    def __init__(self) -> None:
+        super().__init__(LoopbackBus(wall_clock=True))
+
+    def on_configure(self, params: Mapping[str, Any]) -> int:
+        """The skeleton's parameters, and ``clock``: ``wall`` or ``virtual``.
+
+        ``wall`` (default): frames come every dt of wall time, as on hardware; ``virtual``: the
+        next frame at once, a clock that moves by the samples read (a deterministic bus for
+        lockstep runs and tests).
+        """
+        clock = str(params.get("clock", "wall"))
+        if clock not in ("wall", "virtual"):
+            raise ValueError(f"clock: expected wall or virtual, got {clock!r}")
+        self.bus.wall_clock = clock == "wall"
+        return super().on_configure({k: v for k, v in params.items() if k != "clock"})
 
 
 if __name__ == "__main__":  # a few cycles on the loopback bus

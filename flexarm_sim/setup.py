@@ -27,6 +27,7 @@ setup(
     entry_points={
         "console_scripts": [
             "plant = flexarm_sim.plant_node:main",
+            "driver = flexarm_sim.driver_node:main",
         ],
     },
 )

@@ -375,14 +375,14 @@ def test_a_driver_loaded_by_name_runs_in_the_container(tmp_path: Path) -> None:
     assert res.returncode == 0, out
     assert "hardware flexarm_sim.hardware.fake:FakeDriver" in out
     assert "loop: lockstep, 101 cycles" in out  # 0.2 s of 2 ms samples, k = 0..100
-    bad = subprocess.run(
-        [*base, "--hardware", "flexarm_sim.hardware.fake:NoSuchDriver"],
-        env=_env(114),
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
-    assert bad.returncode == 2 and "not a HardwareInterface subclass" in bad.stderr
+    for spec, needle in (
+        ("flexarm_sim.hardware.fake:NoSuchDriver", "flexarm_sim.hardware.fake has no 'NoSuchDriver'"),
+        ("flexarm_sim.hardware.interface:Sample", "not a HardwareInterface subclass"),
+    ):
+        bad = subprocess.run(
+            [*base, "--hardware", spec], env=_env(114), capture_output=True, text=True, timeout=60
+        )
+        assert bad.returncode == 2 and needle in bad.stderr, bad.stderr
 
 
 def _affinity(tid: int) -> set[int]:

@@ -26,6 +26,7 @@ from flexarm_sim.core.params import flatten_parameters
 ROOT = Path(__file__).resolve().parents[1]
 FILES = {
     "plant": ROOT / "flexarm_sim" / "config" / "plant.yaml",
+    "driver": ROOT / "flexarm_sim" / "config" / "driver.yaml",
     "ukf": ROOT / "flexarm_estimator" / "config" / "ukf.yaml",
     "smc": ROOT / "flexarm_controller" / "config" / "smc.yaml",
 }
@@ -42,6 +43,10 @@ def _node_class(node: str) -> Any:
         from flexarm_sim.plant_node import PlantNode
 
         return PlantNode
+    if node == "driver":
+        from flexarm_sim.driver_node import DriverNode
+
+        return DriverNode
     if node == "ukf":
         from flexarm_estimator.ukf_node import UkfNode
 

@@ -11,9 +11,12 @@ host receives, and writes one per sample. The node only wires it to DDS.
   graph answers; ``poll()`` reports a command timeout.
 * :class:`RealtimeScheduler`: a thread on an absolute 1/dt wall-clock schedule
   (``time.monotonic_ns`` deadlines, no drift); at deadline k it reads y(k), hands it out and
-  writes the newest valid command (zero-order hold). The command stamped t_j belongs to the
-  step [t_{j+1}, t_{j+2}); it is *late* if it arrives after that step began, and a step that
-  begins without it counts as *missing*.
+  writes the newest valid command (zero-order hold). A driver with a clock of its own
+  (hardware) paces the thread instead: its ``read()`` blocks until the next sample, the step
+  is the sample's grid index (samples the loop was too slow for are skipped, counted by the
+  driver), the lateness is the hardware clock at the read minus the sample's stamp. The
+  command stamped t_j belongs to the step [t_{j+1}, t_{j+2}); it is *late* if it arrives
+  after that step began, and a step that begins without it counts as *missing*.
 
 Command rules, both schedulers (the driver contract, docs/design.md):
 
@@ -275,6 +278,7 @@ class RealtimeScheduler(_Scheduler):
         self.priority = int(priority)
         self.linger = float(linger)
         self.lateness = np.zeros(self.last_k + 1)  # wake-up lateness per deadline (s)
+        self._stepped = np.zeros(self.last_k + 1, dtype=bool)  # samples that had a step (not skipped)
         self._lock = threading.Lock()  # command bookkeeping, shared with the host's callbacks
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -345,30 +349,48 @@ class RealtimeScheduler(_Scheduler):
     def _loop(self) -> None:
         period = self.dt_ns
         self._raise_priority()
+        # A driver with a clock of its own (hardware, ``clock_ns()`` not None) paces the loop: its
+        # read() blocks until the next sample exists (interface T2), so the loop keeps no schedule
+        # of its own (a second one would only beat against the hardware's), steps by the sample's
+        # grid index (a loop that fell behind finds the newest sample: the skipped ones never had
+        # a step) and measures its lateness on the hardware clock (clock at the read - the stamp).
+        # A simulator advances only when written: the loop's own deadlines are its clock.
+        paced = self.driver.clock_ns() is not None
         t0 = time.monotonic_ns() + period  # the first deadline one period ahead: the thread is running
         k = 0
+        k_prev = -1  # index of the sample handed out last
         try:
             while not self._stop.is_set():
-                deadline = t0 + k * period  # absolute schedule: lateness never accumulates
-                now = time.monotonic_ns()
-                if deadline > now:
-                    time.sleep((deadline - now) * 1e-9)
+                if paced:
+                    sample = self.driver.read()
+                    clock = self.driver.clock_ns()
+                    if self.grid is None:
+                        self.grid = SampleGrid(self.dt_ns, sample.stamp_ns)
+                    k = min(self.grid.nearest(sample.stamp_ns)[0], self.last_k)
+                    self.lateness[k] = max(0, int(clock or 0) - sample.stamp_ns) * 1e-9
+                else:
+                    deadline = t0 + k * period  # absolute schedule: lateness never accumulates
                     now = time.monotonic_ns()
-                self.lateness[k] = (now - deadline) * 1e-9
+                    if deadline > now:
+                        time.sleep((deadline - now) * 1e-9)
+                        now = time.monotonic_ns()
+                    self.lateness[k] = (now - deadline) * 1e-9
+                    sample = self.driver.read()
+                self._stepped[k] = True
                 last = k >= self.last_k
-                sample = self.driver.read()
                 with self._lock:
                     # The torque of step k is chosen at its deadline, before y(k) goes out: a command
                     # computed from y(k) acts from t_{k+1} on (causal, as on hardware).
                     if not last:
                         self._current_step = k
-                        if k >= 1 and self._latest_index != k - 1:
+                        if k_prev >= 0 and self._latest_index != k_prev:
                             self.counters.missing += 1
                         f = self._latest
                     self.k = k
                     if self.grid is None:
                         self.grid = SampleGrid(self.dt_ns, sample.stamp_ns)
                 self._hand_out(sample)
+                k_prev = k
                 if last:
                     break
                 if self._stop.is_set():
@@ -396,8 +418,11 @@ class RealtimeScheduler(_Scheduler):
 
     def summary(self) -> str:
         """The closing line with the loop's wake-up lateness."""
-        lat = self.lateness * 1e6
+        lat = self.lateness[self._stepped] * 1e6 if self._stepped.any() else np.zeros(1)
+        paced = self.driver.clock_ns() is not None  # hardware: lateness of the read on its clock
+        skipped = self.driver.counters.skipped_samples
         return super().summary() + (
-            f"; wake-up lateness mean {lat.mean():.0f} us, p99 {np.percentile(lat, 99):.0f} us, "
+            (f"; samples skipped {skipped}, read lateness mean" if paced else "; wake-up lateness mean")
+            + f" {lat.mean():.0f} us, p99 {np.percentile(lat, 99):.0f} us, "
             f"max {lat.max():.0f} us, overruns {int(np.sum(lat > self.dt_ns * 1e-3))}"
         )

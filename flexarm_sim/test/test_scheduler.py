@@ -261,3 +261,51 @@ def test_a_scheduler_needs_a_configured_driver(kind: str) -> None:
     args = (FakeDriver(), 3, 1.0, Host().hooks()) if kind == "lockstep" else (FakeDriver(), 3, Host().hooks())
     with pytest.raises(ValueError, match="configure"):
         cls(*args)  # type: ignore[arg-type]
+
+
+# --- realtime, a driver that paces the loop (hardware) ------------------------------------------
+
+
+def _skeleton_driver(dt_s: float) -> Any:
+    """docs/driver_skeleton.py's LoopbackArmDriver (wall-clock bus, origin 5e15 ns), as the node loads it."""
+    from pathlib import Path
+
+    from flexarm_sim.hardware.loading import load_hardware
+
+    skeleton = Path(__file__).resolve().parents[2] / "docs" / "driver_skeleton.py"
+    d = load_hardware(f"{skeleton}:LoopbackArmDriver")()
+    d.configure({"dt": dt_s})
+    return d
+
+
+def test_realtime_a_hardware_clock_paces_the_loop_and_skipped_samples_have_no_step() -> None:
+    """read() blocks on the bus; a host that stalls makes the loop skip samples, not count them missing."""
+    d, h = _skeleton_driver(RT_DT * 1e-9), Host()
+    s = RealtimeScheduler(d, 40, h.hooks(), linger=0.0)
+
+    def answer(sample: Sample) -> None:
+        k = s.grid.index(sample.stamp_ns) if s.grid else 0
+        s.on_command(sample.stamp_ns, f(k))  # at once: the command of this very sample
+        if k == 10:
+            time.sleep(3.5 * RT_DT * 1e-9)  # the host stalls: the bus goes on without the loop
+
+    h.answer = answer
+    run(s, h)
+    assert not h.faults
+    t0 = h.samples[0].stamp_ns
+    ks = [(x.stamp_ns - t0) // RT_DT for x in h.samples]
+    assert all((x.stamp_ns - t0) % RT_DT == 0 for x in h.samples)  # on the bus's grid, its origin
+    assert ks[:11] == list(range(11)) or d.counters.skipped_samples > 0
+    assert ks == sorted(set(ks)) and ks[-1] == 40  # the run ends at the grid index, not a count
+    gaps = sum(b - a - 1 for a, b in zip(ks, ks[1:], strict=False))
+    assert gaps == d.counters.skipped_samples >= 2  # the stall cost samples: the bus's own count
+    c = s.counters
+    assert (c.rejected, c.late, c.missing) == (0, 0, 0), h.warnings  # each step had its command
+    # each step applied the command of the sample before it (skipped samples had no step);
+    # sent[0] is configure's zero torque, sent[1] step 0's (no command yet)
+    writes = d.bus.sent[1:]
+    assert len(writes) == len(ks) - 1 and np.allclose(writes[0], 0.0)
+    assert all(np.allclose(w, f(k)) for w, k in zip(writes[1:], ks, strict=False))
+    assert h.summary and "read lateness" in h.summary and f"samples skipped {gaps}" in h.summary
+    # a stall shows as skipped samples: the loop takes the newest, late by less than a period
+    assert (s.lateness[ks] >= 0).all() and np.count_nonzero(s.lateness) > 0

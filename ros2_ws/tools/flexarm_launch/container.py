@@ -47,7 +47,6 @@ from __future__ import annotations
 
 import argparse
 import gc
-import importlib
 import os
 import sys
 import time
@@ -64,23 +63,6 @@ from flexarm_sim import exit_codes
 #: as the whole control chain, so not every cycle; a service waits at most this many periods
 #: (50 ms in realtime), a timer as long past its period.
 SPIN_EVERY = 50
-
-#: ``--hardware`` short names.
-HARDWARE = {"sim": "flexarm_sim.hardware.sim_driver:SimDriver"}
-
-
-def load_hardware(spec: str) -> type:
-    """The driver class of ``spec`` (``sim`` or ``module:Class``), a HardwareInterface subclass."""
-    from flexarm_sim.hardware import HardwareInterface
-
-    path = HARDWARE.get(spec, spec)
-    module, sep, name = path.partition(":")
-    if not sep:
-        raise ValueError(f"--hardware: expected 'sim' or module:Class, got {spec!r}")
-    cls = getattr(importlib.import_module(module), name, None)
-    if not (isinstance(cls, type) and issubclass(cls, HardwareInterface)):
-        raise ValueError(f"--hardware: {path} is not a HardwareInterface subclass")
-    return cls
 
 
 class LoopContainer:
@@ -336,9 +318,19 @@ def main(argv: list[str] | None = None) -> int:
         "--record-flush-interval", type=float, default=0.01, help="--record: s to a partial chunk's flush"
     )
     p.add_argument("--record-status-file", type=Path, default=None, help="--record: final counts (JSON)")
+    p.add_argument(
+        "--record-metadata", type=Path, default=None, help="--record: JSON of custom_data entries to add"
+    )
     a = p.parse_args(argv[:cut])
     try:
         placement = plan_loop_cpu(a.loop_cpu, key="--loop-cpu")
+    except ValueError as exc:
+        print(f"flexarm container: {exc}", file=sys.stderr)
+        return exit_codes.BAD_PARAMETER
+    from flexarm_tools.run_metadata import read_metadata_json
+
+    try:
+        read_metadata_json(a.record_metadata)
     except ValueError as exc:
         print(f"flexarm container: {exc}", file=sys.stderr)
         return exit_codes.BAD_PARAMETER
@@ -354,18 +346,23 @@ def main(argv: list[str] | None = None) -> int:
             "chunk_size": a.record_chunk_size,
             "flush_interval": a.record_flush_interval,
             "status_file": None if a.record_status_file is None else str(a.record_status_file),
+            "metadata": read_metadata_json(a.record_metadata),
         }
     )
-    sim = HARDWARE.get(a.hardware, a.hardware) == HARDWARE["sim"]
+    from flexarm_sim.hardware.loading import (
+        HardwareLoadError,
+        is_simulator,
+        load_hardware,
+        read_hardware_params,
+    )
+
+    sim = is_simulator(a.hardware)
     driver = None
     if not sim:  # the simulator is configured by the plant node from its ROS parameters
         try:
-            import yaml
-
             driver = load_hardware(a.hardware)()
-            conf = yaml.safe_load(open(a.hardware_params, encoding="utf-8")) if a.hardware_params else {}
-            driver.configure(conf or {})
-        except (ValueError, ImportError, OSError, TypeError, AttributeError) as exc:
+            driver.configure(read_hardware_params(a.hardware_params))
+        except (HardwareLoadError, ValueError, OSError, TypeError, KeyError) as exc:
             print(f"flexarm container: {exc}", file=sys.stderr)
             return exit_codes.BAD_PARAMETER
     from flexarm_sim.node_process import STOP_SIGNALLED, init_with_stop_handlers, running

@@ -254,7 +254,7 @@ def _never_called(_msg: Any) -> None:
     raise AssertionError("polled subscription callback called")
 
 
-def graph_needs(sim: bool, container: bool = False) -> dict[str, tuple[int, int]]:
+def graph_needs(sim: bool, container: bool = False, truth: bool | None = None) -> dict[str, tuple[int, int]]:
     """Publisher/subscriber counts that must be matched before time starts (the recorder's aside).
 
     The recorder's readers are not counted here: the launcher takes them from the recorder's own
@@ -264,8 +264,11 @@ def graph_needs(sim: bool, container: bool = False) -> dict[str, tuple[int, int]
     ``reference`` although the recorder had matched its writer (``tests/test_contact_graph.py``).
 
     ``container``: ukf and smc take their inputs from the loop, not from topics: the readers
-    are the launcher's only (and ``loop_status`` has its publisher).
+    are the launcher's only (and ``loop_status`` has its publisher). ``sim``: the launcher starts
+    the node that owns time (plant or driver node); ``truth`` (default: ``sim``): it publishes
+    ``ground_truth`` and ``/clock`` (the simulator; a hardware driver does not).
     """
+    truth = sim if truth is None else truth
     if container:
         loop_topics = ("strain", "potentiometer", "state_estimate", "torque_command", "ground_truth")
         needs = {t: (1, 0) for t in (*loop_topics, "collision_isolation", "reference", "controller_status")}
@@ -282,7 +285,7 @@ def graph_needs(sim: bool, container: bool = False) -> dict[str, tuple[int, int]
         "reference": (1, 0),
         "controller_status": (1, 0),
     }
-    if sim:
+    if truth:
         needs["ground_truth"] = (1, 0)
         needs["/clock"] = (1, 1)  # the launcher's progress subscription
     return needs

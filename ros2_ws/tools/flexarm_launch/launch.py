@@ -81,6 +81,7 @@ from flexarm_sim import exit_codes
 
 NODE_EXECUTABLES = {
     "plant": ("flexarm_sim", "plant"),
+    "driver": ("flexarm_sim", "driver"),
     "ukf": ("flexarm_estimator", "ukf"),
     "smc": ("flexarm_controller", "smc"),
 }
@@ -157,6 +158,17 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
             file=sys.stderr,
         )
         return exit_codes.BAD_PARAMETER
+    hardware = getattr(args, "hardware", None)
+    if hardware is not None and (args.container or args.compose or args.no_sim):
+        print(
+            "flexarm launch: --hardware runs the generic driver node: not with --container (flexarm "
+            "container --hardware), --compose or --no-sim",
+            file=sys.stderr,
+        )
+        return exit_codes.BAD_PARAMETER
+    if getattr(args, "hardware_params", None) is not None and hardware is None:
+        print("flexarm launch: --hardware-params needs --hardware", file=sys.stderr)
+        return exit_codes.BAD_PARAMETER
     path = resolve_scenario(args.scenario)
     try:
         sc = load(path, args.set or [])
@@ -183,7 +195,22 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
     record_dir = Path(args.record) if args.record else None
     min_subs = 1 + (1 if record_dir else 0)
     params = node_parameters(sc, autostart=False, min_subscribers=min_subs)
-    sim = not args.no_sim
+    sim = not args.no_sim  # the launcher starts the node that owns time (plant, or driver)
+    truth = sim  # ... and it reports ground truth and /clock (the simulator, whatever node runs it)
+    if hardware is not None:
+        from flexarm_sim.hardware.loading import (
+            HardwareLoadError,
+            is_simulator,
+            load_hardware,
+            read_hardware_params,
+        )
+
+        try:
+            load_hardware(hardware)  # refused here, before anything starts, naming the spec
+        except HardwareLoadError as exc:
+            print(f"flexarm launch: {exc}", file=sys.stderr)
+            return exit_codes.BAD_PARAMETER
+        truth = is_simulator(hardware)
     try:  # every node's parameters, as the nodes check them, before anything starts
         checked = check_parameters(
             {k: v for k, v in params.items() if sim or k != "plant"},
@@ -206,8 +233,40 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
     log_dir = (record_dir.parent / f"{record_dir.name}.logs") if record_dir else work / "logs"
     if log_dir.exists():
         shutil.rmtree(log_dir)
+    # what the bag records as the plant (flexarm_tools.run_metadata): the simulator's parameters
+    plant_params = (
+        dict(params["plant"]) if "plant" in params and sim and (hardware is None or truth) else None
+    )
+    hw_params = None
+    if hardware is not None:
+        hw_params = args.hardware_params
+        if hw_params is not None and truth:  # the simulator's driver on a file of the user's
+            try:
+                plant_params = read_hardware_params(hw_params)
+            except HardwareLoadError as exc:
+                print(f"flexarm launch: {exc}", file=sys.stderr)
+                return exit_codes.BAD_PARAMETER
+        if (
+            hw_params is None and truth
+        ):  # the simulator's driver: the scenario's plant, as the plant node gets it
+            hw_params = str(write_plant_mapping(params["plant"], work / "sim_driver.yaml"))
+        params["driver"] = driver_parameters(params["plant"], hardware, hw_params or "", sc)
+        del params["plant"]
+        try:
+            check_parameters({"driver": params["driver"]})
+        except PreflightError as exc:
+            print(f"flexarm launch: invalid parameter: {exc}", file=sys.stderr)
+            return exit_codes.BAD_PARAMETER
     params_file = write_params_file(params, work / "params.yaml")
     status_file = work / "recorder_status.json"
+    metadata_file = None
+    if record_dir is not None:
+        from flexarm_tools.run_metadata import run_metadata, write_metadata_json
+
+        entries = run_metadata(
+            sc.data, plant_params, hardware=hardware, hardware_params=hw_params, truth_model=truth
+        )
+        metadata_file = write_metadata_json(work / "run_metadata.json", entries)
     if record_dir is not None:
         record_dir.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(params_file, record_dir.parent / f"{record_dir.name}.params.yaml")
@@ -228,7 +287,7 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
     wakeup = CpuLatencyRequest(latency).acquire()  # released in the finally below
     if latency is not None:
         print(f"flexarm launch: {wakeup.note}", file=sys.stderr)
-    stop_order = ["container", "composed", "plant", "smc", "ukf", "recorder"]
+    stop_order = ["container", "composed", "plant", "driver", "smc", "ukf", "recorder"]
     # the loop container records in its own process (flexarm_tools.inprocess_recorder): a separate
     # recorder takes 4-12 kmsg/s here, the recorded lockstep loop makes 16 kmsg/s and more
     in_process = args.container and record_dir is not None
@@ -247,12 +306,15 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
                         ns,
                         "--status-file",
                         str(status_file),
+                        "--metadata",
+                        str(metadata_file),
                         *recorder_options,
                     ],
                 )
             if args.container:
                 rec = (
                     ["--record", str(record_dir), "--record-status-file", str(status_file)]
+                    + ["--record-metadata", str(metadata_file)]
                     + container_record_options(recorder_options)
                     if in_process
                     else []
@@ -269,14 +331,15 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
                     "composed", [sys.executable, "-m", "flexarm_launch.compose", ",".join(nodes), *ros_args]
                 )
             else:
-                for name in ["ukf", "smc", "plant"] if sim else ["ukf", "smc"]:
+                owner = "driver" if hardware is not None else "plant"
+                for name in ["ukf", "smc", owner] if sim else ["ukf", "smc"]:
                     group.start(name, [_exe(*NODE_EXECUTABLES[name]), *ros_args])
         except FileNotFoundError as exc:
             print(f"flexarm launch: {exc}", file=sys.stderr)
             return exit_codes.BAD_PARAMETER
-        mon = GraphMonitor(ns, "loop_status" if args.container else "/clock" if sim else "strain")
+        mon = GraphMonitor(ns, "loop_status" if args.container else "/clock" if truth else "strain")
         # 1. wait until all pairs are matched (and the recorder has matched every publisher)
-        needs = graph_needs(sim, container=args.container)  # the recorder's readers: from its status
+        needs = graph_needs(sim, container=args.container, truth=truth)  # the recorder's: from its status
         rec_topics = [mon.topic(t) for t, (npub, _) in needs.items() if npub >= 1]
 
         def missing_now() -> list[str]:
@@ -326,7 +389,9 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
             progress.update(mon.sim_time)
             dead = group.dead()
             if sim:
-                plant = next(c for c in group.children if c.name in ("plant", "composed", "container"))
+                plant = next(
+                    c for c in group.children if c.name in ("plant", "driver", "composed", "container")
+                )
                 if plant in dead:
                     outcome = plant_exit_outcome(plant.poll())
                     if outcome == "crash":
@@ -334,8 +399,8 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
                     if outcome == "range":
                         range_stop = range_stop_reason(plant.log_tail(400), plant.log_path)
                     break
-            if [c for c in dead if c.name not in ("plant",)]:
-                return _died([c for c in dead if c.name != "plant"][0])
+            if [c for c in dead if c.name not in ("plant", "driver")]:
+                return _died([c for c in dead if c.name not in ("plant", "driver")][0])
             if not sim:
                 if int(round(mon.sim_time / sc["dt"])) >= last_k:
                     break
@@ -359,7 +424,7 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
         settle_recording(status_file if record_dir and not in_process else None, mon.spin)
         progress.update(mon.sim_time, final=True)
         sig.stopping = True  # from here a signal no longer aborts: the stop below is the clean one
-        codes = group.stop_all(order=["container", "composed", "smc", "ukf", "plant", "recorder"])
+        codes = group.stop_all(order=["container", "composed", "smc", "ukf", "plant", "driver", "recorder"])
         if range_stop is not None:
             codes.pop(plant.name, None)  # its code 4 is the range stop, reported below
         bad = {k: v for k, v in codes.items() if v not in (0, None)}
@@ -371,7 +436,7 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
             rc = EXIT_RANGE_STOP
         # a lockstep run of the simulator that ended by itself has every sample k = 0..K on each
         # per-sample topic: what is missing at the end leaves no sequence gap, so count it here
-        complete = sim and sc["mode"] == "lockstep" and range_stop is None and rc == 0
+        complete = truth and sc["mode"] == "lockstep" and range_stop is None and rc == 0
         expected = lockstep_expected(ns, last_k) if complete else None
         recording = (
             recording_report(record_dir, recorder_status(status_file), expected) if record_dir else None
@@ -380,6 +445,8 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
         if args.container:  # the container's closing line: latency, overruns, real-time factor
             lines = [ln for ln in plant.log_tail(60).splitlines() if "loop: " in ln]
             loop_line = lines[-1][lines[-1].index("loop: ") :] if lines else None
+        elif not truth:  # a driver: no ground truth carries its counters, its closing line does
+            loop_line = driver_line(plant.log_tail(60), sc["mode"])
         _summary(
             sc,
             record_dir,
@@ -424,6 +491,30 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
             shutil.rmtree(work / "params.yaml", ignore_errors=True)
         else:
             shutil.rmtree(work, ignore_errors=True)
+
+
+def write_plant_mapping(plant: dict[str, Any], path: Path) -> Path:
+    """The plant node's parameters as the plain mapping ``SimDriver.configure`` takes (hardware_params)."""
+    import yaml
+
+    path.write_text(yaml.safe_dump(dict(plant), sort_keys=True))
+    return path
+
+
+def driver_parameters(
+    plant: dict[str, Any], hardware: str, hardware_params: str, sc: Scenario
+) -> dict[str, Any]:
+    """The generic driver node's parameters for a scenario: the plant's loop keys, the hardware."""
+    out = {
+        "hardware": hardware,
+        "hardware_params": hardware_params,
+        "mode": sc["mode"],
+        "duration": float(sc["duration"]),
+    }
+    for key in ("command_timeout", "autostart", "min_subscribers", "realtime_priority", "deflection_limit"):
+        if key in plant:
+            out[key] = plant[key]
+    return out
 
 
 PLANT_EXIT_OUT_OF_RANGE = EXIT_OUT_OF_RANGE
@@ -473,6 +564,27 @@ def range_stop_reason(log_text: str, log_path: Any = None) -> str:
             return line[i:].strip()
     where = f" in {log_path}" if log_path is not None else ""
     return f"{RANGE_MARKER} (exit code {PLANT_EXIT_OUT_OF_RANGE}; no '{RANGE_MARKER}' line{where})"
+
+
+def driver_line(log_text: str, mode: str) -> str | None:
+    """What a driver's closing log line says (samples, commands late / missing, lateness), for the summary.
+
+    The simulator's counters reach the bag with its ground truth; a hardware driver's do not, so
+    the launcher prints the driver node's ``done: ...`` line, and in realtime the same warning as
+    for the simulator when more than 1 % of the intervals began without their command.
+    """
+    lines = [ln for ln in log_text.splitlines() if "done: samples" in ln]
+    if not lines:
+        return None
+    text = "driver: " + lines[-1][lines[-1].index("done: samples") :]
+    m = re.search(r"samples 0\.\.(\d+).*missing (\d+)", text)
+    if mode == "realtime" and m and int(m[1]) > 0 and int(m[2]) / int(m[1]) > 0.01:
+        text += (
+            f"\nwarning: {int(m[2])} of {int(m[1])} intervals began without their command: the loop was "
+            "not closed in real time on this machine (the driver held stale torques); use the loop "
+            "container (--container) for a 1 kHz loop on hardware (README: Graph speed)"
+        )
+    return text
 
 
 def samples_done(log_text: str) -> int | None:
@@ -532,6 +644,7 @@ def _summary(
         event=mon.collisions[0] if mon.collisions else None,
         scheduled_impact_s=None if col is None else float(col["time"]),
         mode=sc["mode"],
+        origin_s=None if summary else getattr(mon, "t0", None),
     )
     if loop is not None:
         lines.append(loop)
@@ -584,6 +697,17 @@ def add_parser(sub: Any) -> None:
         "--no-sim",
         action="store_true",
         help="start everything but the plant (a driver or replay supplies the sensors)",
+    )
+    p.add_argument(
+        "--hardware",
+        metavar="SPEC",
+        help="run this HardwareInterface in the generic driver node (ros2 run flexarm_sim driver) "
+        "instead of the plant: sim, package.module:Class or path/file.py:Class",
+    )
+    p.add_argument(
+        "--hardware-params",
+        metavar="FILE",
+        help="YAML mapping for the driver's configure() (default for sim: the scenario's plant parameters)",
     )
     p.add_argument("--namespace", default="/flexarm", help="graph namespace (default /flexarm)")
     p.add_argument("--match-timeout", type=float, default=30.0, help="s to wait for all topics to match")

@@ -75,6 +75,16 @@ def plant_known_keys() -> set[str]:
     return set(DEFAULTS) | arm
 
 
+def check_driver(params: Mapping[str, Any]) -> Any:
+    """Return the generic driver node's ``DriverConfig``; PreflightError names a bad key."""
+    from flexarm_sim.driver_config import DriverConfigError, check_driver_config
+
+    try:
+        return check_driver_config(dict(params))
+    except DriverConfigError as exc:
+        raise PreflightError("driver", exc.key, exc.message) from None
+
+
 def check_plant(params: Mapping[str, Any]) -> Any:
     """Return the plant's ``PlantConfig``; PreflightError names a bad key."""
     from flexarm_sim.core.params import ParameterError, load_params
@@ -133,7 +143,7 @@ def check_parameters(
     params: Mapping[str, Mapping[str, Any]], recorder: Mapping[str, Any] | None = None
 ) -> dict[str, Any]:
     """Check every node's parameters; return ``{node: validated config}`` (recorder: its CLI options)."""
-    checks = {"plant": check_plant, "ukf": check_ukf, "smc": check_smc}
+    checks = {"plant": check_plant, "driver": check_driver, "ukf": check_ukf, "smc": check_smc}
     out: dict[str, Any] = {}
     for node, p in params.items():
         if node in checks:

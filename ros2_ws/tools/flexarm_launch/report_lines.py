@@ -27,17 +27,23 @@ def summary_lines(
     event: Any | None = None,
     scheduled_impact_s: float | None = None,
     mode: str = "lockstep",
+    origin_s: float | None = None,
 ) -> list[str]:
     """The lines ``flexarm launch`` prints about a run (only what ``summary`` has).
 
     ``summary``: :func:`flexarm_tools.summary.summarize` of the bag ({} without one);
     ``event``: the first CollisionEvent the launcher saw (None: none); ``scheduled_impact_s``:
-    the scenario's impulse time (the delay's reference when there is no bag).
+    the scenario's impulse time (the delay's reference when there is no bag); ``origin_s``: the
+    stamp of the run's first sample (a driver's clock has any origin; default: the bag's
+    ``time_origin_ns``, else 0), so that every time printed is from the first sample.
     """
     lines: list[str] = []
     impact = summary.get("impact") or None
+    if origin_s is None:
+        origin_s = float(summary.get("time_origin_ns") or 0) * 1e-9
     if event is not None:
-        t_det = event.header.stamp.sec + event.header.stamp.nanosec * 1e-9
+        st = event.header.stamp  # in integer ns: a clock of origin 5e6 s leaves no -0.000 behind
+        t_det = (st.sec * 1_000_000_000 + st.nanosec - round(origin_s * 1e9)) * 1e-9
         lines.append(
             f"collision detected at t = {t_det:.3f} s by '{event.method}' "
             f"(statistic {event.statistic:.3g} > threshold {event.threshold:.3g})"

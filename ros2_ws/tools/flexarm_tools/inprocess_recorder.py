@@ -65,6 +65,7 @@ class InProcessRecorder:
         flush_interval: float = 0.01,
         status_file: str | os.PathLike[str] | None = None,
         graph_node: Any = None,
+        metadata: dict[str, str] | None = None,
     ) -> None:
         if log_time not in ("stamp", "receive"):
             raise ValueError(f"log_time: expected 'stamp' or 'receive', got {log_time!r}")
@@ -77,6 +78,7 @@ class InProcessRecorder:
             chunk_size=chunk_size,
             flush_interval=flush_interval,
             custom_data={
+                **dict(metadata or {}),
                 "flexarm.namespace": namespace,
                 "flexarm.log_time_mode": log_time,
                 "flexarm.recorder": "in-process",

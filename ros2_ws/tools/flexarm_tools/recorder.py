@@ -126,6 +126,7 @@ class RecorderConfig:
     poll_interval: float = 0.01
     pause_file: Path | None = None
     handle_signals: bool = True
+    metadata: dict[str, str] = field(default_factory=dict)  # extra custom_data (what produced the run)
 
 
 def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
@@ -188,6 +189,12 @@ def parse_args(argv: Sequence[str] | None = None) -> tuple[RecorderConfig, list[
         "--status-file", type=Path, default=None, help="JSON file: matched publishers per topic, final counts"
     )
     p.add_argument("--poll-interval", type=float, default=0.01, help="s between takes (default 0.01)")
+    p.add_argument(
+        "--metadata",
+        type=Path,
+        default=None,
+        help="JSON object of strings added to the bag's custom_data (flexarm_tools.run_metadata)",
+    )
     env_pause = os.environ.get("FLEXARM_RECORDER_PAUSE_FILE")
     p.add_argument(
         "--pause-file",
@@ -196,6 +203,12 @@ def parse_args(argv: Sequence[str] | None = None) -> tuple[RecorderConfig, list[
         help="testing aid: take nothing while this file exists",
     )
     a = p.parse_args(own)
+    from flexarm_tools.run_metadata import read_metadata_json
+
+    try:
+        metadata = read_metadata_json(a.metadata)
+    except ValueError as exc:
+        p.error(str(exc))
     cfg = RecorderConfig(
         out=a.out,
         namespace=a.namespace,
@@ -209,6 +222,7 @@ def parse_args(argv: Sequence[str] | None = None) -> tuple[RecorderConfig, list[
         status_file=a.status_file,
         poll_interval=a.poll_interval,
         pause_file=a.pause_file,
+        metadata=metadata,
     )
     return cfg, ros
 
@@ -244,7 +258,11 @@ def make_recorder_node(cfg: RecorderConfig, context: Any = None) -> Any:
                 cfg.out,
                 chunk_size=cfg.chunk_size,
                 flush_interval=cfg.flush_interval,
-                custom_data={"flexarm.namespace": cfg.namespace, "flexarm.log_time_mode": cfg.log_time},
+                custom_data={
+                    **cfg.metadata,
+                    "flexarm.namespace": cfg.namespace,
+                    "flexarm.log_time_mode": cfg.log_time,
+                },
             )
             self._polled = polled_callback_group()
             self._subs: dict[str, Any] = {}

@@ -212,8 +212,11 @@ def _excursion(
         "max_from_base_m": max_base,
         "final_from_base_m": final_base,
         "reach_m": reach,
-        "outside_reach": None if reach is None or max_base is None else bool(max_base > reach),
-        "ended_outside_reach": None if reach is None or final_base is None else bool(final_base > reach),
+        # 1 µm of slack: a straight arm's tool is at the reach itself, up to rounding
+        "outside_reach": None if reach is None or max_base is None else bool(max_base > reach + 1e-6),
+        "ended_outside_reach": None
+        if reach is None or final_base is None
+        else bool(final_base > reach + 1e-6),
     }
 
 
