@@ -30,6 +30,13 @@ scenario key ``parameter_files``):
 
 The same fit gives the thresholds of other rates: ``price`` in ``calibration.json`` (the
 report turns it into the smallest detectable impulse per false-alarm rate).
+
+The computation is split so that ``flexarm calibrate BAG ...`` (``bag_calibration``: recorded
+runs of a real arm, no truth model) shares it: a run (simulated here, the filter re-run on a
+bag's sensor data there) goes through :func:`run_statistics` (pure: innovations -> model-error
+moments, the NIS and r(k) series), a pass of covariance matching is :func:`model_error_pass` and
+the thresholds, tails and price table are :func:`thresholds_from_statistics`, both pure functions
+of the list of per-run statistics; :func:`calibrate` is only the Dask batching around them.
 """
 
 from __future__ import annotations
@@ -53,12 +60,10 @@ WINDOW_S = 0.02
 DISARMED = 1e300  # a threshold no statistic reaches: collision-free runs without any reaction
 
 
-def calibration_run(spec: RunSpec, strain_model_error: float | None) -> dict[str, Any]:
-    """One collision-free run with the detectors disarmed (a Dask task): statistics and moments."""
-    from flexarm_launch.runner import run_scenario
+def calibration_scenario(spec: RunSpec, strain_model_error: float | None) -> tuple[Any, float]:
+    """The validated scenario of a calibration run (detectors disarmed) and the strain_model_error it uses."""
     from flexarm_launch.scenario import validate
 
-    t0 = time.perf_counter()
     raw = dict(spec.scenario)
     params = {k: dict(v) for k, v in (raw.get("parameters") or {}).items()}
     ukf = params.setdefault("ukf", {})
@@ -67,26 +72,72 @@ def calibration_run(spec: RunSpec, strain_model_error: float | None) -> dict[str
         ukf["strain_model_error"] = float(strain_model_error)
     raw["parameters"] = params  # the raw node parameters win over the scenario's detector keys
     sc = validate(raw, source=f"calibration run {spec.run_id}")
-    run = run_scenario(sc)
-    dt = float(sc["dt"])
     sigma = float(
         ukf.get("strain_model_error", sc.file_parameters.get("ukf", {}).get("strain_model_error", 0.0))
     )
-    e = run.innovation[1:, :2] ** 2 - run.innovation_var[1:, :2] + sigma  # per-sample R̂ − v, strain
+    return sc, sigma
+
+
+def run_statistics(
+    innovation: np.ndarray,
+    innovation_var: np.ndarray,
+    nis: np.ndarray,
+    r: np.ndarray,
+    dt: float,
+    strain_model_error: float,
+) -> dict[str, Any]:
+    """What the calibration keeps of one collision-free run of the filter with its detectors disarmed.
+
+    Pure: per-sample innovation ν(k) (K+1, 4), its variance diag P_yy(k|k−1) (K+1, 4), NIS(k) and the
+    paper's r(k) of samples k = 0..K (the first, update-only, is left out of the moments), the sample
+    period ``dt`` (s) and the ``strain_model_error`` v_s (rad²) the filter ran with. Returns the run's
+    length ``duration_s`` = K dt, the model-error moments of the strain channels (per sample
+    ν_c² − P_yy,cc + v_s: its mean and the largest mean over a ``WINDOW_S`` window of either channel)
+    and the two statistics as float32 lists (``nis``, ``paper``) for the tail fit.
+    """
+    e = innovation[1:, :2] ** 2 - innovation_var[1:, :2] + strain_model_error  # per-sample R̂ − v, strain
     w = max(1, round(WINDOW_S / dt))
     ker = np.ones(w) / w
     peak = max(float(np.convolve(e[:, c], ker, "valid").max()) for c in range(2)) if len(e) >= w else 0.0
     return {
-        "run_id": spec.run_id,
-        "seed": spec.seed,
-        "duration_s": (len(run.t_ns) - 1) * dt,
-        "stopped_by_range_check": run.stopped_by_range_check,
-        "strain_model_error_used": sigma,
+        "duration_s": (len(nis) - 1) * dt,
+        "strain_model_error_used": strain_model_error,
         "strain_model_error_mean": float(np.nanmean(e)),
         "strain_model_error_peak": peak,
-        "nis": run.nis.astype(np.float32).tolist(),
-        "paper": run.r.astype(np.float32).tolist(),
+        "nis": np.asarray(nis).astype(np.float32).tolist(),
+        "paper": np.asarray(r).astype(np.float32).tolist(),
+    }
+
+
+def calibration_run(spec: RunSpec, strain_model_error: float | None) -> dict[str, Any]:
+    """One collision-free run with the detectors disarmed (a Dask task): statistics and moments."""
+    from flexarm_launch.runner import run_scenario
+
+    t0 = time.perf_counter()
+    sc, sigma = calibration_scenario(spec, strain_model_error)
+    run = run_scenario(sc)
+    stats = run_statistics(run.innovation, run.innovation_var, run.nis, run.r, float(sc["dt"]), sigma)
+    return {
+        "run_id": spec.run_id,
+        "seed": spec.seed,
+        "duration_s": stats.pop("duration_s"),
+        "stopped_by_range_check": run.stopped_by_range_check,
+        **stats,
         "wall_s": time.perf_counter() - t0,
+    }
+
+
+def model_error_pass(stats: list[dict[str, Any]], used: float) -> dict[str, Any]:
+    """One pass of covariance matching (pure): the 90th percentile over the runs of their peak moment.
+
+    ``stats``: :func:`run_statistics` of runs made with strain_model_error ``used``; returns the
+    pass as ``calibration.json`` lists it (``used``, ``estimate`` >= 0, ``mean`` of the run means).
+    """
+    est = float(np.quantile([r["strain_model_error_peak"] for r in stats], 0.9))
+    return {
+        "used": used,
+        "estimate": max(0.0, est),
+        "mean": float(np.mean([r["strain_model_error_mean"] for r in stats])),
     }
 
 
@@ -176,6 +227,46 @@ def fit_tail(
     return out
 
 
+def thresholds_from_statistics(
+    stats: list[dict[str, Any]], dt: float, false_alarms_per_hour: float
+) -> dict[str, Any]:
+    """Thresholds for ``false_alarms_per_hour`` from per-run statistics (pure; :func:`run_statistics`).
+
+    Returns ``hours`` (of data: the runs' ``duration_s``), ``rearm`` (samples: the ukf node's 0.2 s),
+    ``tails`` (:func:`fit_tail` per detector), ``thresholds`` (per detector), ``events`` (latched
+    events at that threshold in the data itself) and ``price`` (the level of every rate of
+    ``PRICE_RATES`` and the target, per detector).
+    """
+    rearm = max(1, round(0.2 / dt))
+    hours = sum(r["duration_s"] for r in stats) / 3600.0
+    target = float(false_alarms_per_hour)
+    rates = tuple(sorted({target, *PRICE_RATES}, reverse=True))
+    tails = {
+        d: fit_tail([np.asarray(r[d], float) for r in stats], hours, rates, rearm) for d in ("nis", "paper")
+    }
+    thr = {d: float(tails[d]["levels"][str(target)]) for d in tails}
+    observed = {
+        d: sum(sum(1 for _ in cluster_peaks(np.asarray(r[d], float), thr[d], rearm)) for r in stats)
+        for d in tails
+    }
+    return {
+        "hours": hours,
+        "rearm": rearm,
+        "tails": tails,
+        "thresholds": thr,
+        "events": observed,
+        "price": {d: {str(r): tails[d]["levels"][str(r)] for r in rates} for d in tails},
+    }
+
+
+def calibration_values(thresholds: dict[str, float], strain_model_error: float | None) -> dict[str, Any]:
+    """The ukf parameters of a calibration: both thresholds, and strain_model_error when calibrated."""
+    values: dict[str, Any] = {"nis_threshold": thresholds["nis"], "paper_threshold": thresholds["paper"]}
+    if strain_model_error is not None:
+        values["strain_model_error"] = float(strain_model_error)
+    return values
+
+
 def calibrate(c: dict[str, Any], out_dir: Path, client: Any, log: Any = print) -> dict[str, Any]:
     """Run the calibration of a campaign on a Dask client; write calibration.yaml/json; return the values."""
     cal = c["calibration"]
@@ -206,43 +297,22 @@ def calibrate(c: dict[str, Any], out_dir: Path, client: Any, log: Any = print) -
         n_meas = min(len(specs), 20)
         for p in range(int(cal["passes"])):
             res = batch(specs[:n_meas], sigma, f"model error pass {p + 1}")
-            est = float(np.quantile([r["strain_model_error_peak"] for r in res], 0.9))
-            passes.append(
-                {
-                    "used": sigma,
-                    "estimate": max(0.0, est),
-                    "mean": float(np.mean([r["strain_model_error_mean"] for r in res])),
-                }
-            )
-            sigma = max(0.0, est)
+            passes.append(model_error_pass(res, sigma))
+            sigma = passes[-1]["estimate"]
     res = batch(specs, sigma, "thresholds")
-    dt = float(c["base_dt"])
-    rearm = max(1, round(0.2 / dt))
-    hours = sum(r["duration_s"] for r in res) / 3600.0
-    target = float(cal["false_alarms_per_hour"])
-    rates = tuple(sorted({target, *PRICE_RATES}, reverse=True))
-    tails = {
-        d: fit_tail([np.asarray(r[d], float) for r in res], hours, rates, rearm) for d in ("nis", "paper")
-    }
-    thr = {d: float(tails[d]["levels"][str(target)]) for d in tails}
-    observed = {
-        d: sum(sum(1 for _ in cluster_peaks(np.asarray(r[d], float), thr[d], rearm)) for r in res)
-        for d in tails
-    }
-    values: dict[str, Any] = {"nis_threshold": thr["nis"], "paper_threshold": thr["paper"]}
-    if sigma is not None:
-        values["strain_model_error"] = float(sigma)
+    th = thresholds_from_statistics(res, float(c["base_dt"]), float(cal["false_alarms_per_hour"]))
+    values = calibration_values(th["thresholds"], sigma)
     summary = {
         "campaign": c["name"],
         "runs": len(res),
-        "hours": hours,
+        "hours": th["hours"],
         "seeds": [r["seed"] for r in res],
-        "false_alarms_per_hour_target": target,
+        "false_alarms_per_hour_target": float(cal["false_alarms_per_hour"]),
         "parameters": values,
         "model_error_passes": passes,
-        "tails": tails,
-        "events_at_threshold_in_calibration_runs": observed,
-        "price": {d: {str(r): tails[d]["levels"][str(r)] for r in rates} for d in tails},
+        "tails": th["tails"],
+        "events_at_threshold_in_calibration_runs": th["events"],
+        "price": th["price"],
         "range_stops": sum(1 for r in res if r["stopped_by_range_check"]),
     }
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -251,17 +321,23 @@ def calibrate(c: dict[str, Any], out_dir: Path, client: Any, log: Any = print) -
     return summary
 
 
-def write_parameter_file(path: Path, values: dict[str, Any], summary: dict[str, Any]) -> None:
-    """The calibration as a ROS 2 parameter file of the ukf node, with where it comes from."""
-    head = (
-        f"# flexarm campaign --calibrate: campaign {summary['campaign']}, "
-        f"{summary['runs']} collision-free runs\n"
-        f"# ({summary['hours'] * 60:.1f} min of motion) of its truth model; thresholds for "
-        f"{summary['false_alarms_per_hour_target']:g} false alarm(s) per hour\n"
-        "# (exponential tail of the declustered peaks), strain_model_error by covariance matching.\n"
-        "# Use: ros2 run flexarm_estimator ukf --ros-args --params-file THIS, or the scenario key\n"
-        "# parameter_files: [THIS] (flexarm launch / run / campaign). Details: calibration.json\n"
-    )
+def write_parameter_file(
+    path: Path, values: dict[str, Any], summary: dict[str, Any], head: str | None = None
+) -> None:
+    """The calibration as a ROS 2 parameter file of the ukf node, with where it comes from.
+
+    ``head``: the comment lines saying where it comes from (default: the campaign's, from ``summary``).
+    """
+    if head is None:
+        head = (
+            f"# flexarm campaign --calibrate: campaign {summary['campaign']}, "
+            f"{summary['runs']} collision-free runs\n"
+            f"# ({summary['hours'] * 60:.1f} min of motion) of its truth model; thresholds for "
+            f"{summary['false_alarms_per_hour_target']:g} false alarm(s) per hour\n"
+            "# (exponential tail of the declustered peaks), strain_model_error by covariance matching.\n"
+            "# Use: ros2 run flexarm_estimator ukf --ros-args --params-file THIS, or the scenario key\n"
+            "# parameter_files: [THIS] (flexarm launch / run / campaign). Details: calibration.json\n"
+        )
     doc = {"/**/ukf": {"ros__parameters": {k: float(v) for k, v in values.items()}}}
     path.write_text(head + yaml.safe_dump(doc, sort_keys=True))
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from flexarm_launch import campaign, launch, params, runner
+from flexarm_launch import bag_calibration, campaign, identify, launch, params, runner
 from flexarm_sim import exit_codes
 
 
@@ -40,6 +40,8 @@ def main(argv: list[str] | None = None) -> int:
     runner.add_parser(sub)
     campaign.add_parser(sub)
     params.add_parser(sub)
+    identify.add_parser(sub)
+    bag_calibration.add_parser(sub)
     for name, (_, helptext) in FORWARDED.items():
         sub.add_parser(name, help=helptext, add_help=False)
     args = parser.parse_args(argv)

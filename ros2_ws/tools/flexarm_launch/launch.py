@@ -238,19 +238,17 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
         dict(params["plant"]) if "plant" in params and sim and (hardware is None or truth) else None
     )
     hw_params = None
+    driver_file = None  # the file the driver node's configure() reads
     if hardware is not None:
-        hw_params = args.hardware_params
-        if hw_params is not None and truth:  # the simulator's driver on a file of the user's
+        hw_params = driver_file = args.hardware_params
+        if truth:  # the simulator's driver: the scenario's plant, then the keys of the user's file
             try:
-                plant_params = read_hardware_params(hw_params)
+                plant_params = dict(params["plant"]) | read_hardware_params(hw_params)
             except HardwareLoadError as exc:
                 print(f"flexarm launch: {exc}", file=sys.stderr)
                 return exit_codes.BAD_PARAMETER
-        if (
-            hw_params is None and truth
-        ):  # the simulator's driver: the scenario's plant, as the plant node gets it
-            hw_params = str(write_plant_mapping(params["plant"], work / "sim_driver.yaml"))
-        params["driver"] = driver_parameters(params["plant"], hardware, hw_params or "", sc)
+            driver_file = str(write_plant_mapping(plant_params, work / "sim_driver.yaml"))
+        params["driver"] = driver_parameters(params["plant"], hardware, driver_file or "", sc)
         del params["plant"]
         try:
             check_parameters({"driver": params["driver"]})
@@ -707,7 +705,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument(
         "--hardware-params",
         metavar="FILE",
-        help="YAML mapping for the driver's configure() (default for sim: the scenario's plant parameters)",
+        help="YAML mapping for the driver's configure(); for sim: plant parameters on top of the "
+        "scenario's (e.g. modes: 6, arm.youngs_modulus: 1.2e11: an arm the filter does not know)",
     )
     p.add_argument("--namespace", default="/flexarm", help="graph namespace (default /flexarm)")
     p.add_argument("--match-timeout", type=float, default=30.0, help="s to wait for all topics to match")
