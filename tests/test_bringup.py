@@ -1,6 +1,6 @@
 # Copyright 2026 flexarm developers
 # SPDX-License-Identifier: Apache-2.0
-"""The bring-up of README "Bringing up a real arm", end to end (issue #24), on an arm the filter does not know.
+"""README "Bringing up a real arm" end to end (issue #24), on an arm the filter does not know.
 
 ``scripts/bringup_demo.sh`` as a user runs it, shortened (12 s of excitation, 3 collision-free
 runs): the simulator behind the generic driver node with ``docs/bringup_arm.yaml`` (N = 6, five
@@ -51,7 +51,8 @@ def test_record_identify_calibrate_run_on_an_arm_the_filter_does_not_know(tmp_pa
     from flexarm_sim.core.params import load_params
 
     arm = yaml.safe_load((ROOT / "docs" / "bringup_arm.yaml").read_text())
-    truth = load_params(None, overrides={k[4:]: v for k, v in arm.items() if k.startswith("arm.")} | {"n_modes": 6})
+    values = {k[4:]: v for k, v in arm.items() if k.startswith("arm.")}
+    truth = load_params(None, overrides=values | {"n_modes": int(arm["modes"])})
     f_truth = FlexArmModel(truth).natural_frequencies()[:2]
     f_id = np.array(report["frequencies_hz"][:2])
     assert np.all(np.abs(f_id / f_truth - 1) <= 0.015), (f_id, f_truth)

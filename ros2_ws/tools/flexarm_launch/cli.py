@@ -1,6 +1,6 @@
 # Copyright 2026 flexarm developers
 # SPDX-License-Identifier: Apache-2.0
-"""``flexarm`` command line: launch, run, campaign, identify, calibrate, params, container, record, replay, plot, info."""
+"""``flexarm`` command line: every subcommand (launch, run, campaign, identify, calibrate, params, ...)."""
 
 from __future__ import annotations
 
