@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_record_identify_calibrate_run_on_an_arm_the_filter_does_not_know(tmp_path: Path) -> None:
     out = tmp_path / "bringup"
-    env = _env(77) | {"EXCITATION_S": "12", "CAL_RUNS": "3", "MODES": "2"}
+    env = _env(130) | {"EXCITATION_S": "12", "CAL_RUNS": "3", "MODES": "2"}
     env["PATH"] = f"{ROOT / 'ros2_ws' / 'bin'}{os.pathsep}{env['PATH']}"
     proc = subprocess.Popen(
         ["bash", str(ROOT / "scripts" / "bringup_demo.sh"), str(out)],

@@ -21,7 +21,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 ROOT = Path(__file__).resolve().parents[1]
 SKELETON = f"{ROOT / 'docs' / 'driver_skeleton.py'}:LoopbackArmDriver"
-_domain = iter(range(60, 70))
+_domain = iter(range(120, 126))  # domains no other test file uses
 
 
 def _arrays(msgs: dict, topic: str, field: str) -> np.ndarray:

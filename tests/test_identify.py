@@ -24,7 +24,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 ROOT = Path(__file__).resolve().parents[1]
 FLEXARM = ROOT / "ros2_ws" / "bin" / "flexarm"
 TRUTH = "truth={modes: 3, perturb: {youngs_modulus: 0.1, tip_mass1: 0.12, hub_inertia2: 0.08}}"
-_domain = iter(range(70, 76))
+_domain = iter(range(126, 130))  # domains no other test file uses
 
 
 def identify(*args: str) -> subprocess.CompletedProcess:

@@ -443,7 +443,9 @@ def _run(args: argparse.Namespace, sig: _SignalState) -> int:
         if args.container:  # the container's closing line: latency, overruns, real-time factor
             lines = [ln for ln in plant.log_tail(60).splitlines() if "loop: " in ln]
             loop_line = lines[-1][lines[-1].index("loop: ") :] if lines else None
-        elif not truth:  # a driver: no ground truth carries its counters, its closing line does
+        elif (
+            hardware is not None and not truth
+        ):  # a driver: no ground truth carries its counters, its line does
             loop_line = driver_line(plant.log_tail(60), sc["mode"])
         _summary(
             sc,
