@@ -22,12 +22,12 @@ The shape and the timing rules, in short:
 
 Two ways to put it in the graph (README, "Replacing the simulator"):
 
-1. **Driver node** (separate process, today's topic contract): a node that runs
-   ``flexarm_sim.scheduler.RealtimeScheduler(driver, ...)``, publishes each sample it hands
-   out as ``strain`` + ``potentiometer`` (effort = ``sample.torque``, same stamp) and feeds
-   ``torque_command`` to ``scheduler.on_command``: the scheduler applies the stale, off-grid,
-   late and ``safe_stop`` rules of the driver contract. ``flexarm_sim/plant_node.py`` is this
-   wiring for the simulator (with ground truth and ``/clock`` on top).
+1. **Driver node** (separate process, the topic contract): the generic node loads this class by
+   name, ``ros2 run flexarm_sim driver --ros-args -p hardware:=docs/driver_skeleton.py:LoopbackArmDriver
+   -p hardware_params:=P.yaml`` or ``flexarm launch SCENARIO --hardware ... --hardware-params P.yaml``,
+   and runs ``flexarm_sim.scheduler``'s schedulers around it (with a clock of its own, as here, the
+   driver's blocking ``read()`` paces the realtime loop); the scheduler applies the stale,
+   off-grid, late and ``safe_stop`` rules of the driver contract.
 2. **Driver interface** (in the container): the loop calls the driver directly,
    ``sample = driver.read(); f = smc(ukf(sample)); driver.write(sample.stamp_ns, f)`` in one
    thread; the topics are telemetry only.
