@@ -27,9 +27,11 @@ test: setup       ## lint + the whole test suite
 	$(ACT) && ruff check . && ruff format --check .
 	$(ACT) && python -m pytest $(TEST_DIRS) $(PYTEST_ARGS)
 
-test-blas: setup  ## the pure-core tests again under another OpenBLAS kernel (OPENBLAS_CORETYPE; CI runs it)
-	$(ACT) && kernel=$${OPENBLAS_CORETYPE:-$$(python scripts/blas_kernel.py --other)} && \
-	  echo "[test-blas] native kernel $$(python scripts/blas_kernel.py), testing under $$kernel" && \
+# BLAS_KERNEL=NAME picks the kernel; by default one other than the kernel the suite ran under
+# (which a machine's own OPENBLAS_CORETYPE may have forced: this CI machine exports Haswell).
+test-blas: setup  ## the pure-core tests again under another OpenBLAS kernel (CI runs it)
+	$(ACT) && kernel=$${BLAS_KERNEL:-$$(python scripts/blas_kernel.py --other)} && \
+	  echo "[test-blas] the suite ran under $$(python scripts/blas_kernel.py), testing under $$kernel" && \
 	  OPENBLAS_CORETYPE=$$kernel python -m pytest $(CORE_TESTS) $(PYTEST_ARGS)
 
 lint: setup
