@@ -270,10 +270,16 @@ def test_cli_refuses_without_traceback_and_calibrates(tmp_path):
         assert "Traceback" not in res.stderr and not out.exists()
     res = cli(*good, "--out", out, "--passes", "1", "--false-alarms-per-hour", "10")
     assert res.returncode == 0, res.stdout + res.stderr
-    assert set(load_calibration(out)) == {"nis_threshold", "paper_threshold", "strain_model_error"}
+    assert set(load_calibration(out)) == {
+        "nis_threshold",
+        "paper_threshold",
+        "momentum_threshold",
+        "strain_model_error",
+    }
     assert (tmp_path / "cal" / "calibration.json").is_file()
     assert "1.2 s = 0.0003333 h" in res.stdout  # two runs of 0.6 s
     assert "nis_threshold = " in res.stdout and "paper_threshold = " in res.stdout
+    assert "momentum_threshold = " in res.stdout
     assert "the data is too short to show 10 false alarm(s) per hour" in res.stdout
     assert res.stderr.count("bag 1/2") == 3  # read, the pass, the thresholds: one line per bag each
 

@@ -34,6 +34,7 @@ runs: {runs}
 collision_free_runs: {free}
 seed: 3
 hits: {{links: [1, 2], position: [0.3, 1.0], time: [0.5, 0.7], impulse: [0.02, 0.1]}}
+detectors: [paper, nis, momentum]
 """
 KEYS = {
     "runs",
@@ -74,11 +75,34 @@ def _check_report(out: Path, runs: int, free: int) -> None:
     ids = [r["run_id"] for r in res]
     assert sorted(ids) == list(range(runs + free)), ids  # every run exactly once
     summary = json.loads((out / "summary.json").read_text())
-    assert set(summary) == {"paper", "nis"}
+    assert set(summary) == {"paper", "nis", "momentum"}
     hours = sum(r["collision_free_time_s"] for r in res) / 3600
     hits = [r for r in res if r["kind"] == "hit"]
     for d, s in summary.items():
         assert KEYS <= set(s), KEYS - set(s)
+        # detection by position: 8 bins per link over its drawn positions, recomputed
+        for link in {r["link"] for r in hits}:
+            mine = [r for r in hits if r["link"] == link]
+            pos = np.array([r["position_m"] for r in mine])
+            edges = np.linspace(pos.min(), pos.max() + 1e-9, 9)
+            b = s["detection_by_position"][str(link)]
+            np.testing.assert_allclose(b["edges_m"], edges)
+            for i in range(8):
+                inb = [r for r in mine if edges[i] <= r["position_m"] < edges[i + 1]]
+                assert b["hits"][i] == len(inb)
+                if inb:
+                    rate = np.mean([r["detectors"][d]["detected"] for r in inb])
+                    assert b["rate"][i] == pytest.approx(rate)
+                    assert ([edges[i], edges[i + 1]] in b["bins_below_target"]) == (rate < 0.95)
+                else:
+                    assert b["rate"][i] is None
+        own = [r["detectors"][d]["isolation"] for r in hits if r["detectors"][d].get("isolation")]
+        if d == "momentum" and own:  # the observer's own link, at its own detections
+            assert s["own_isolation"]["link_accuracy"] == pytest.approx(
+                np.mean([i["link_right"] for i in own])
+            )
+        elif d != "momentum":
+            assert s["own_isolation"] is None
         assert s["runs"] == runs and s["collision_free_runs"] == free
         fa = sum(r["detectors"][d]["false_alarms"] for r in res)
         assert s["false_alarms"] == fa and s["false_alarms_per_hour"] == pytest.approx(fa / hours)

@@ -43,10 +43,18 @@
       joint_angle: 1.0e-6         # rad^2
 
     # --- collision detection (section 4) ---
-    detector: paper               # which detector raises collision events: paper (r > epsilon, eq. 36) or nis
+    detector: paper               # which detector raises collision events: paper (r > epsilon, eq. 36), nis or momentum
     paper_threshold: 1.0e-7       # epsilon of eq. (36), output-unit^2 (section 6.2)
     nis_false_alarm_probability: 2.777777777777778e-07   # per sample; 1/3.6e6 = one per hour at 1 kHz -> 36.09
     nis_threshold: 0.0            # > 0 overrides the chi-square(4) quantile of the probability above
+    # the generalized-momentum observer of the rigid arm (joints only: potentiometers and torques;
+    # momentum.py, design.md "momentum observer"): the industrial baseline beside the UKF's detectors
+    momentum_observer: false      # run it beside the UKF (always on when detector is momentum)
+    momentum_threshold: 10.0      # on max_i |r_i| / momentum_scale_i
+    momentum_gain: 300.0          # 1/s: K_O, the residual's bandwidth
+    momentum_velocity_bandwidth: 50.0   # Hz: the filter that differentiates the potentiometers (and filters the torques)
+    momentum_scale: [0.1, 0.02]   # N m: sigma_i per joint (theta1, theta2) of the statistic
+    momentum_link2_ratio: 0.1     # isolation by its theory: link 2 when |iota2| > this x |iota1|
     rearm_time: 0.2               # s: a latched detector re-arms after its statistic stayed below threshold this long
     event_covariance:             # added to P(k|k) when a collision event fires (beyond the paper; 0 = off):
       modal_velocity: 1.0e-2      # (m/s)^2   lets the filter re-estimate the rates after the impact's jump

@@ -63,6 +63,10 @@ def _doubles(a: np.ndarray) -> array.array:
     return out
 
 
+#: momentum_residual while the momentum observer is off
+_NAN2 = np.full(2, math.nan)
+
+
 class UkfNode(FlexarmNode):
     """The ``ukf`` node of the topic contract (docs/design.md)."""
 
@@ -230,6 +234,13 @@ class UkfNode(FlexarmNode):
         msg.tip.y = float(est.tip[1])
         msg.residual_r = r.r
         msg.nis = r.nis
+        mom = est.momentum
+        if mom is None:
+            msg.momentum = math.nan
+            msg.momentum_residual = _NAN2
+        else:
+            msg.momentum = mom.statistic
+            msg.momentum_residual = mom.residual
         msg.detector = mon.method
         msg.threshold = sel.threshold
         msg.detector_fired = sel.above

@@ -20,8 +20,14 @@ float64 residual_r
 # (eqs. 28-29); chi-square with 4 degrees of freedom when collision-free
 float64 nis
 
+# generalized-momentum observer of the rigid arm (joints only: potentiometers and torques;
+# flexarm_estimator core/momentum.py): statistic max_i |r_i| / sigma_i and residual r on
+# (theta1, theta2), N m; NaN while the observer is off (ukf parameter momentum_observer)
+float64 momentum
+float64[2] momentum_residual
+
 # the threshold of the detector selected by the 'detector' parameter
-# (epsilon for 'paper', the chi-square quantile for 'nis')
+# (epsilon for 'paper', the chi-square quantile for 'nis', the calibrated level for 'momentum')
 string detector
 float64 threshold
 

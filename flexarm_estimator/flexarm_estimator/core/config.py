@@ -21,6 +21,7 @@ from flexarm_sim.core.params import flatten_parameters
 from .detectors import CollisionMonitor, nis_threshold
 from .estimator import CollisionEstimator
 from .isolation import ImpactIsolator
+from .momentum import MomentumError, MomentumObserver, RigidArm
 from .parameters import EVENT_COV_DEFAULTS, P0_UNITS, UKF_PARAMETERS
 from .ukf import FlexArmUKF
 
@@ -93,6 +94,12 @@ class UkfSettings:
     paper_threshold: float
     nis_false_alarm_probability: float
     nis_threshold: float
+    momentum_observer: bool
+    momentum_threshold: float
+    momentum_gain: float
+    momentum_velocity_bandwidth: float
+    momentum_scale: tuple[float, ...]
+    momentum_link2_ratio: float
     rearm_time: float
     isolation: bool
     isolation_window: float
@@ -124,6 +131,15 @@ def parse_settings(values: dict[str, Any]) -> UkfSettings:
     if init and len(init) != n:
         raise ParameterError(
             "initial_state", f"expected {n} values (4N + 4 with N = {modes}) or [], got {len(init)}"
+        )
+    scale = v["momentum_scale"]
+    if len(scale) != 2 or not all(x > 0.0 for x in scale):
+        raise ParameterError(
+            "momentum_scale", f"two positive values (N m), theta1 and theta2; got {list(scale)}"
+        )
+    if v["momentum_velocity_bandwidth"] >= 0.5 / v["dt"]:
+        raise ParameterError(
+            "momentum_velocity_bandwidth", f"must be below the Nyquist frequency {0.5 / v['dt']:g} Hz"
         )
     afile = v["arm_params_file"]
     if afile and not Path(afile).is_file():
@@ -232,11 +248,25 @@ def build_estimator(s: UkfSettings, model: Any = None) -> CollisionEstimator:
         nis_false_alarm_probability=s.nis_false_alarm_probability,
         rearm_time=s.rearm_time,
         dt=float(model.dt),
+        momentum_threshold=s.momentum_threshold,
     )
     if s.nis_threshold > 0.0:
         monitor.nis.threshold = s.nis_threshold
     window = round(s.isolation_window / float(model.dt))
     isolator = ImpactIsolator(model, window=window, V=V) if s.isolation else None
+    momentum = None
+    if s.momentum_observer or s.detector == "momentum":
+        try:
+            momentum = MomentumObserver(
+                RigidArm.from_model(model),
+                float(model.dt),
+                gain=s.momentum_gain,
+                velocity_bandwidth=s.momentum_velocity_bandwidth,
+                scale=tuple(s.momentum_scale),
+                link2_ratio=s.momentum_link2_ratio,
+            )
+        except MomentumError as exc:
+            raise ParameterError(str(exc).split(":")[0], str(exc)) from exc
     N = int(model.n_modes)
     ec = s.event_covariance
     event_cov = np.r_[
@@ -256,6 +286,7 @@ def build_estimator(s: UkfSettings, model: Any = None) -> CollisionEstimator:
             if s.strain_model_error_after_event != s.strain_model_error
             else None
         ),
+        momentum=momentum,
     )
 
 

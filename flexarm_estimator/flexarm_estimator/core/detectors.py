@@ -1,8 +1,8 @@
 # Copyright 2026 flexarm developers
 # SPDX-License-Identifier: Apache-2.0
-"""Collision detectors on the UKF innovation (section 4, eqs. 34-36, and the NIS test).
+"""Collision detectors: two on the UKF innovation (section 4, eqs. 34-36, NIS), one on the joints.
 
-Two statistics are computed for every sample:
+Three statistics are computed for every sample:
 
 * ``paper``: r(k) = μᵀμ with μ(k) = y(k) − C v̂(k|k) (eqs. 34, 36), against a fixed
   ε (the paper's 1e-7, units of y²).
@@ -11,6 +11,9 @@ Two statistics are computed for every sample:
   its threshold follows from a false-alarm probability per sample:
   χ²_m.isf(p); the default p = 1/3.6e6 (one false alarm per hour at 1 kHz)
   gives 36.09.
+* ``momentum``: the generalized-momentum residual of the rigid arm from the potentiometers and
+  the commanded torques (``momentum.py``; the industrial baseline, no strain sensors),
+  s = max_i |r_i| / σ_i against a calibrated threshold.
 
 A parameter selects which one raises collision events. Events latch: one event
 per collision; the detector re-arms after its statistic has stayed at or below
@@ -25,10 +28,14 @@ from dataclasses import dataclass
 from scipy.stats import chi2
 
 #: Detector names (the ``detector`` parameter of the node).
-METHODS = ("paper", "nis")
+METHODS = ("paper", "nis", "momentum")
 
 #: The paper's ε of section 6.2 (units of y², i.e. rad² for the potentiometers).
 DEFAULT_PAPER_THRESHOLD = 1e-7
+
+#: Threshold of the momentum statistic max |r_i| / σ_i (dimensionless; config/ukf.yaml says where
+#: the shipped value comes from).
+DEFAULT_MOMENTUM_THRESHOLD = 10.0
 
 #: One false alarm per hour at 1 kHz.
 DEFAULT_FALSE_ALARM_PROBABILITY = 1.0 / 3.6e6
@@ -109,16 +116,17 @@ class LatchedThreshold:
 
 @dataclass(slots=True)  # not frozen: 4x cheaper to build, once per sample
 class MonitorOutput:
-    """Both detectors' decisions for one sample and which one is selected."""
+    """Every detector's decision for one sample and which one is selected."""
 
     method: str
     paper: Decision
     nis: Decision
+    momentum: Decision
 
     @property
     def selected(self) -> Decision:
         """Decision of the detector chosen by ``method``."""
-        return self.paper if self.method == "paper" else self.nis
+        return getattr(self, self.method)
 
     @property
     def event(self) -> bool:
@@ -127,13 +135,14 @@ class MonitorOutput:
 
 
 class CollisionMonitor:
-    """Runs the ``paper`` and ``nis`` detectors side by side; ``method`` chooses which raises events.
+    """Runs the ``paper``, ``nis`` and ``momentum`` detectors side by side; ``method`` picks the one acted on.
 
     Parameters
     ----------
-    method : ``"paper"`` or ``"nis"``.
+    method : one of :data:`METHODS`.
     paper_threshold : ε of section 6.2 (units of y²).
     nis_false_alarm_probability : target false-alarm probability per sample of the NIS test.
+    momentum_threshold : threshold of max_i |r_i| / σ_i of the momentum observer.
     rearm_time : quiet time (s) before a latched detector re-arms.
     dt : sample period (s).
     dof : number of observations m (4).
@@ -146,6 +155,7 @@ class CollisionMonitor:
         paper_threshold: float = DEFAULT_PAPER_THRESHOLD,
         nis_false_alarm_probability: float = DEFAULT_FALSE_ALARM_PROBABILITY,
         rearm_time: float = DEFAULT_REARM_TIME,
+        momentum_threshold: float = DEFAULT_MOMENTUM_THRESHOLD,
         dt: float = 1e-3,
         dof: int = 4,
     ) -> None:
@@ -161,22 +171,33 @@ class CollisionMonitor:
         rearm_samples = max(1, int(round(rearm_time / dt)))
         self.paper = LatchedThreshold(float(paper_threshold), rearm_samples)
         self.nis = LatchedThreshold(nis_threshold(nis_false_alarm_probability, dof), rearm_samples)
+        if not (math.isfinite(momentum_threshold) and momentum_threshold > 0.0):
+            raise DetectorError(f"momentum_threshold: must be positive and finite, got {momentum_threshold}")
+        self.momentum = LatchedThreshold(float(momentum_threshold), rearm_samples)
+
+    @property
+    def detectors(self) -> dict[str, LatchedThreshold]:
+        """Every detector by name."""
+        return {"paper": self.paper, "nis": self.nis, "momentum": self.momentum}
 
     @property
     def threshold(self) -> float:
         """Threshold of the selected detector."""
-        return self.paper.threshold if self.method == "paper" else self.nis.threshold
+        return getattr(self, self.method).threshold
 
     @property
     def selected_armed(self) -> bool:
         """The selected detector is armed (no collision episode latched)."""
-        return (self.paper if self.method == "paper" else self.nis).armed
+        return getattr(self, self.method).armed
 
     def reset(self) -> None:
-        """Re-arm both detectors."""
+        """Re-arm every detector."""
         self.paper.reset()
         self.nis.reset()
+        self.momentum.reset()
 
-    def __call__(self, r: float, nis: float) -> MonitorOutput:
-        """Run both detectors on r(k) (eq. 36) and NIS(k)."""
-        return MonitorOutput(method=self.method, paper=self.paper(r), nis=self.nis(nis))
+    def __call__(self, r: float, nis: float, momentum: float = 0.0) -> MonitorOutput:
+        """Run the detectors on r(k) (eq. 36), NIS(k) and the momentum statistic."""
+        return MonitorOutput(
+            method=self.method, paper=self.paper(r), nis=self.nis(nis), momentum=self.momentum(momentum)
+        )

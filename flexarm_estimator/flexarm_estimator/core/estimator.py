@@ -1,6 +1,6 @@
 # Copyright 2026 flexarm developers
 # SPDX-License-Identifier: Apache-2.0
-"""One sample of the estimator: UKF predict/update (eqs. 18-33) and both detectors (34-36, NIS).
+"""One sample of the estimator: UKF predict/update (eqs. 18-33), the momentum observer and the detectors.
 
 Free of ROS: the ``ukf`` node feeds it ``ReadySample`` objects from the
 ``SampleAssembler`` and publishes what it returns.
@@ -16,6 +16,7 @@ import numpy as np
 from .assembler import ReadySample
 from .detectors import CollisionMonitor, MonitorOutput
 from .isolation import ImpactIsolator, Isolation
+from .momentum import MomentumObserver, MomentumSample
 from .ukf import FlexArmUKF, UpdateResult
 
 
@@ -27,13 +28,14 @@ class Estimate:
     ----------
     t_ns : stamp t_k (ns) of y(k).
     result : the UKF update (v̂(k|k), P(k|k), ν, μ, r, NIS).
-    monitor : both detectors' decisions.
+    monitor : every detector's decisions.
     tip : estimated tip position (X, Y) of eqs. (57)-(58), m.
     step_time_us : wall time of predict + update + detectors, µs.
     restarted : the filter was re-initialised at this sample (first sample, reset, long gap, numerics).
     isolation : link, position, impulse and onset of a collision event (None otherwise or when off).
     refined_isolation : the output-error fit over the isolator's window, at the sample that completes
         the window after an event (None otherwise).
+    momentum : the momentum observer's residual and statistic (None when it is off).
 
     """
 
@@ -45,6 +47,7 @@ class Estimate:
     restarted: bool
     isolation: Isolation | None = None
     refined_isolation: Isolation | None = None
+    momentum: MomentumSample | None = None
 
 
 class CollisionEstimator:
@@ -89,6 +92,9 @@ class CollisionEstimator:
         of the run in the root strain. The filter takes that as measurement error of the
         strain channels from then on (``config.observation_covariance``); before it, free
         motion excites them little, and the smaller V keeps the detector sensitive.
+    momentum : the generalized-momentum observer (``momentum.py``) run on the same samples (None:
+        off, its statistic is 0). It restarts where the filter does and after a gap (its filters
+        need consecutive samples).
     """
 
     def __init__(
@@ -103,8 +109,10 @@ class CollisionEstimator:
         reopen_quiet: int = 20,
         reopen_factor: float = 100.0,
         event_observation_covariance: np.ndarray | None = None,
+        momentum: MomentumObserver | None = None,
     ) -> None:
         self.ukf = ukf
+        self.momentum = momentum
         self._V_nominal = np.array(ukf.V, dtype=float)
         self._V_event = (
             None if event_observation_covariance is None else np.asarray(event_observation_covariance, float)
@@ -141,6 +149,8 @@ class CollisionEstimator:
         self.ukf.reset()
         self.ukf.V = self._V_nominal.copy()
         self.monitor.reset()
+        if self.momentum is not None:
+            self.momentum.reset()
         self._episode = self._latched = False
         if self.isolator is not None:
             self.isolator.reset()
@@ -174,7 +184,11 @@ class CollisionEstimator:
             except FloatingPointError:
                 self.ukf.reset()
                 return None
-        mon = self.monitor(result.r, result.nis)
+        mom = None
+        if self.momentum is not None:
+            consecutive = not restarted and len(sample.torques) == 1
+            mom = self.momentum.step(sample.y, sample.torques[0] if consecutive else None)
+        mon = self.monitor(result.r, result.nis, 0.0 if mom is None else mom.statistic)
         iso = refined = None
         if self.isolator is not None:
             if restarted or len(sample.torques) != 1:
@@ -225,4 +239,5 @@ class CollisionEstimator:
             restarted=restarted,
             isolation=iso,
             refined_isolation=refined,
+            momentum=mom,
         )

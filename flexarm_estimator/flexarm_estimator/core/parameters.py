@@ -13,7 +13,8 @@ from __future__ import annotations
 from flexarm_sim.core.parameter_table import Param
 from flexarm_sim.core.simulation import PROCESS_NOISE_STATES
 
-from .detectors import METHODS
+from .detectors import DEFAULT_MOMENTUM_THRESHOLD, METHODS
+from .momentum import DEFAULT_GAIN, DEFAULT_LINK2_RATIO, DEFAULT_SCALE, DEFAULT_VELOCITY_BANDWIDTH
 from .ukf import UPDATE_POINTS
 
 #: Blocks of the initial covariance P0 (diagonal, per state group of eq. 11) and their units.
@@ -102,7 +103,8 @@ UKF_PARAMETERS: tuple[Param, ...] = (
         "detector",
         "string",
         "paper",
-        "which detector raises collision events: paper (r > epsilon, eq. 36) or nis (chi-square)",
+        "which detector raises collision events: paper (r > epsilon, eq. 36), nis (chi-square) or "
+        "momentum (the rigid arm's generalized-momentum residual, joints only)",
         one_of=METHODS,
     ),
     Param("paper_threshold", "double", 1e-7, "epsilon of eq. (36) (section 6.2)", "output unit^2", gt=0.0),
@@ -120,6 +122,42 @@ UKF_PARAMETERS: tuple[Param, ...] = (
         0.0,
         "NIS threshold; > 0 overrides the chi-square(4) quantile above",
         ge=0.0,
+    ),
+    Param(
+        "momentum_observer",
+        "bool",
+        False,
+        "run the generalized-momentum observer beside the UKF (on whenever detector is momentum)",
+    ),
+    Param(
+        "momentum_threshold",
+        "double",
+        DEFAULT_MOMENTUM_THRESHOLD,
+        "threshold of the momentum statistic max_i |r_i| / momentum_scale_i",
+        gt=0.0,
+    ),
+    Param("momentum_gain", "double", DEFAULT_GAIN, "K_O: the residual's bandwidth", "1/s", gt=0.0),
+    Param(
+        "momentum_velocity_bandwidth",
+        "double",
+        DEFAULT_VELOCITY_BANDWIDTH,
+        "cut-off of the filter that differentiates the potentiometers (and filters the torques)",
+        "Hz",
+        gt=0.0,
+    ),
+    Param(
+        "momentum_scale",
+        "double_array",
+        DEFAULT_SCALE,
+        "sigma_i of the statistic per joint (theta1, theta2)",
+        "N m",
+    ),
+    Param(
+        "momentum_link2_ratio",
+        "double",
+        DEFAULT_LINK2_RATIO,
+        "isolation by the observer's theory: link 2 when |iota2| > this x |iota1|",
+        gt=0.0,
     ),
     Param(
         "rearm_time",

@@ -140,7 +140,10 @@ def ukf_parameters(
         if not ap.is_file():
             raise CalibrationError(f"--arm-params {arm_params}: no such file")
         params["arm_params_file"] = str(ap.resolve())
-    params.update(nis_threshold=DISARMED, paper_threshold=DISARMED)
+    # the momentum observer runs beside the filter: it needs only the potentiometers and the commands
+    params.update(
+        nis_threshold=DISARMED, paper_threshold=DISARMED, momentum_threshold=DISARMED, momentum_observer=True
+    )
     return params, str(sc["name"])
 
 
@@ -182,7 +185,7 @@ def filter_bag(data: BagSensorData, params: dict[str, Any], strain_model_error: 
             if sample.driver_restart or sample.gap_reset:
                 est.reset()  # the node: v̂0, P0, detectors re-armed
             if cur is None or sample.first:
-                cur = {"innovation": [], "innovation_var": [], "nis": [], "r": []}
+                cur = {"innovation": [], "innovation_var": [], "nis": [], "r": [], "momentum": []}
                 runs.append(cur)
             e = est.process(sample)
             if e is None:  # the node publishes nothing for it
@@ -193,6 +196,7 @@ def filter_bag(data: BagSensorData, params: dict[str, Any], strain_model_error: 
             cur["innovation_var"].append(np.asarray(res.S.diagonal(), dtype=float))
             cur["nis"].append(float(res.nis))
             cur["r"].append(float(res.r))
+            cur["momentum"].append(math.nan if e.momentum is None else e.momentum.statistic)
             samples += 1
 
     for kind, i in zip(data.seq_kind.tolist(), data.seq_index.tolist(), strict=True):
@@ -215,6 +219,7 @@ def filter_bag(data: BagSensorData, params: dict[str, Any], strain_model_error: 
                 np.array(r["r"]),
                 dt,
                 float(s.strain_model_error),
+                np.array(r["momentum"]),
             )
         )
     return BagRun(stats, samples, asdict(asm.counters), no_estimate)
@@ -380,7 +385,7 @@ def calibrate_bags(
     th = thresholds_from_statistics(stats, float(settings.dt), target)
     values = calibration_values(th["thresholds"], sigma)
     shown = {d: rate_shown(th["events"][d], th["hours"], target) for d in th["thresholds"]}
-    ukf_used = {k: v for k, v in params.items() if k not in ("nis_threshold", "paper_threshold")}
+    ukf_used = {k: v for k, v in params.items() if not k.endswith("_threshold")}
     ukf_used["strain_model_error"] = used
     return {
         "source": "bags",
@@ -430,7 +435,7 @@ def parameter_file_head(summary: dict[str, Any], json_name: str) -> str:
         f"{summary['hours']:.4g} h = {summary['hours'] * 60:.1f} min of data),\n"
         f"# filter of scenario {summary['scenario']}; thresholds for "
         f"{summary['false_alarms_per_hour_target']:g} false alarm(s) per hour:\n"
-        + "".join(f"#   {d}: {summary['tails'][d]['method']}\n" for d in ("nis", "paper"))
+        + "".join(f"#   {d}: {summary['tails'][d]['method']}\n" for d in summary["tails"])
         + f"# strain_model_error: {how}.\n"
         "# Use: ros2 run flexarm_estimator ukf --ros-args --params-file THIS, or the scenario key\n"
         f"# parameter_files: [THIS] (flexarm launch / run / campaign). Details: {json_name}\n"
@@ -465,13 +470,13 @@ def report_lines(summary: dict[str, Any]) -> list[str]:
         f"thresholds for {target:g} false alarm(s) per hour:",
     ]
     short = []
-    for d in ("nis", "paper"):
+    for d in summary["thresholds"]:
         thr = summary["thresholds"][d]
         tail = summary["tails"][d]
         s = summary["false_alarm_rate_shown"][d]
         lo, hi = s["interval_per_hour"]
         lines.append(
-            f"  {d:5s} {d}_threshold = {thr:.6g}  ({tail['method']}; {tail['clusters']} clusters)\n"
+            f"  {d:8s} {d}_threshold = {thr:.6g}  ({tail['method']}; {tail['clusters']} clusters)\n"
             f"        {s['events']} event(s) at it in {h:.4g} h of data: false alarms per hour "
             f"{lo:.3g} to {hi:.3g} (95 % exact Poisson interval)"
         )

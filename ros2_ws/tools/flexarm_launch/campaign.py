@@ -58,6 +58,20 @@ def _isolation(ev: dict[str, Any] | None, spec: RunSpec) -> dict[str, Any] | Non
     }
 
 
+#: the momentum observer's isolation window after its event (s): its residual's impulse settles in
+#: a few 1/K_O and velocity-filter time constants (momentum.py)
+MOMENTUM_ISOLATION_S = 0.02
+
+
+def _momentum_isolation(run: Any, k_d: int, dt: float, spec: RunSpec) -> dict[str, Any]:
+    """The momentum observer's own link (and, on link 2, position and impulse) from its theory."""
+    w = max(1, round(MOMENTUM_ISOLATION_S / dt))
+    link, pos, imp = run.momentum_observer.isolate(
+        run.momentum_residual[k_d : k_d + w], run.theta_measured[k_d]
+    )
+    return _isolation({"link": link, "position": pos, "impulse": imp}, spec)
+
+
 #: how long after the impact the counterfactual (the collision without any reaction) is run (s):
 #: the collision's own deflection peaks within a quarter period of the first modes (3-10 Hz)
 COUNTERFACTUAL_S = 0.4
@@ -133,7 +147,7 @@ def evaluate_run(spec: RunSpec, detectors: list[str], window_s: float) -> dict[s
         run = run_scenario(sc)
         dt = float(sc["dt"])
         det = sc["detector"]
-        stats = {"paper": run.r, "nis": run.nis}
+        stats = {"paper": run.r, "nis": run.nis, "momentum": run.momentum}
         rearm = max(1, round(0.2 / dt))
         n = len(run.t_ns)
         k_c: int | None = None
@@ -168,6 +182,8 @@ def evaluate_run(spec: RunSpec, detectors: list[str], window_s: float) -> dict[s
                 k_d = post[0] if post and not pre else None
                 rec["detected"] = k_d is not None and (k_d - k_c) <= win
                 rec["delay_ms"] = None if k_d is None else 1e3 * (k_d - k_c) * dt
+                if d == "momentum" and rec["detected"] and run.momentum_observer is not None:
+                    rec["isolation"] = _momentum_isolation(run, k_d, dt, spec)
             out["detectors"][d] = rec
         summary = summarize(run.run_data())
         out["selected_detector"] = det["method"]

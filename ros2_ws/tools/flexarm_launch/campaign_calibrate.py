@@ -17,7 +17,8 @@ scenario key ``parameter_files``):
    mean is taken over the worst 20 ms window of each run, and the 90th percentile of those over
    the runs; it is iterated ``passes`` times (the filter's gain, and so its innovations,
    depend on V).
-2. **Thresholds** (``nis_threshold``, ``paper_threshold``) for ``false_alarms_per_hour``: the
+2. **Thresholds** (``nis_threshold``, ``paper_threshold``, and ``momentum_threshold`` where the
+   campaign evaluates the momentum observer) for ``false_alarms_per_hour``: the
    statistic of every sample is recorded with the detectors disarmed (a false alarm would
    start a reaction that changes what follows), exceedances are declustered as the ukf
    node's latched detector counts them (one event per cluster, re-armed after 0.2 s), and the
@@ -67,7 +68,10 @@ def calibration_scenario(spec: RunSpec, strain_model_error: float | None) -> tup
     raw = dict(spec.scenario)
     params = {k: dict(v) for k, v in (raw.get("parameters") or {}).items()}
     ukf = params.setdefault("ukf", {})
-    ukf.update(nis_threshold=DISARMED, paper_threshold=DISARMED)
+    # every detector is calibrated, the momentum observer too (as ``flexarm calibrate`` from bags does)
+    ukf.update(
+        nis_threshold=DISARMED, paper_threshold=DISARMED, momentum_threshold=DISARMED, momentum_observer=True
+    )
     if strain_model_error is not None:
         ukf["strain_model_error"] = float(strain_model_error)
     raw["parameters"] = params  # the raw node parameters win over the scenario's detector keys
@@ -85,6 +89,7 @@ def run_statistics(
     r: np.ndarray,
     dt: float,
     strain_model_error: float,
+    momentum: np.ndarray | None = None,
 ) -> dict[str, Any]:
     """What the calibration keeps of one collision-free run of the filter with its detectors disarmed.
 
@@ -93,13 +98,14 @@ def run_statistics(
     period ``dt`` (s) and the ``strain_model_error`` v_s (rad²) the filter ran with. Returns the run's
     length ``duration_s`` = K dt, the model-error moments of the strain channels (per sample
     ν_c² − P_yy,cc + v_s: its mean and the largest mean over a ``WINDOW_S`` window of either channel)
-    and the two statistics as float32 lists (``nis``, ``paper``) for the tail fit.
+    and the statistics as float32 lists (``nis``, ``paper``, and ``momentum`` when given: the momentum
+    observer's statistic of the same samples) for the tail fit.
     """
     e = innovation[1:, :2] ** 2 - innovation_var[1:, :2] + strain_model_error  # per-sample R̂ − v, strain
     w = max(1, round(WINDOW_S / dt))
     ker = np.ones(w) / w
     peak = max(float(np.convolve(e[:, c], ker, "valid").max()) for c in range(2)) if len(e) >= w else 0.0
-    return {
+    out = {
         "duration_s": (len(nis) - 1) * dt,
         "strain_model_error_used": strain_model_error,
         "strain_model_error_mean": float(np.nanmean(e)),
@@ -107,6 +113,9 @@ def run_statistics(
         "nis": np.asarray(nis).astype(np.float32).tolist(),
         "paper": np.asarray(r).astype(np.float32).tolist(),
     }
+    if momentum is not None and np.any(np.isfinite(momentum)):
+        out["momentum"] = np.asarray(momentum).astype(np.float32).tolist()
+    return out
 
 
 def calibration_run(spec: RunSpec, strain_model_error: float | None) -> dict[str, Any]:
@@ -116,7 +125,9 @@ def calibration_run(spec: RunSpec, strain_model_error: float | None) -> dict[str
     t0 = time.perf_counter()
     sc, sigma = calibration_scenario(spec, strain_model_error)
     run = run_scenario(sc)
-    stats = run_statistics(run.innovation, run.innovation_var, run.nis, run.r, float(sc["dt"]), sigma)
+    stats = run_statistics(
+        run.innovation, run.innovation_var, run.nis, run.r, float(sc["dt"]), sigma, run.momentum
+    )
     return {
         "run_id": spec.run_id,
         "seed": spec.seed,
@@ -241,9 +252,8 @@ def thresholds_from_statistics(
     hours = sum(r["duration_s"] for r in stats) / 3600.0
     target = float(false_alarms_per_hour)
     rates = tuple(sorted({target, *PRICE_RATES}, reverse=True))
-    tails = {
-        d: fit_tail([np.asarray(r[d], float) for r in stats], hours, rates, rearm) for d in ("nis", "paper")
-    }
+    present = [d for d in ("nis", "paper", "momentum") if all(d in r for r in stats)]
+    tails = {d: fit_tail([np.asarray(r[d], float) for r in stats], hours, rates, rearm) for d in present}
     thr = {d: float(tails[d]["levels"][str(target)]) for d in tails}
     observed = {
         d: sum(sum(1 for _ in cluster_peaks(np.asarray(r[d], float), thr[d], rearm)) for r in stats)
@@ -260,8 +270,8 @@ def thresholds_from_statistics(
 
 
 def calibration_values(thresholds: dict[str, float], strain_model_error: float | None) -> dict[str, Any]:
-    """The ukf parameters of a calibration: both thresholds, and strain_model_error when calibrated."""
-    values: dict[str, Any] = {"nis_threshold": thresholds["nis"], "paper_threshold": thresholds["paper"]}
+    """The ukf parameters of a calibration: each detector's threshold, strain_model_error when calibrated."""
+    values: dict[str, Any] = {f"{d}_threshold": float(x) for d, x in thresholds.items()}
     if strain_model_error is not None:
         values["strain_model_error"] = float(strain_model_error)
     return values

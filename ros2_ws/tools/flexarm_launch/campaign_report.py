@@ -2,7 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """The report of a campaign: ``summary.json``, ``report.md`` and PNGs, from ``results.jsonl`` alone.
 
-Per detector (``summary.json``: ``{"nis": {...}, "paper": {...}}``):
+Per detector (``summary.json``: ``{"nis": {...}, "paper": {...}, "momentum": {...}}``):
 
 * ``runs``, ``collision_free_runs``; ``false_alarms``: crossings of the threshold before any
   impact (collision-free runs, and hit runs before the first sample that can show the hit),
@@ -20,6 +20,12 @@ Per detector (``summary.json``: ``{"nis": {...}, "paper": {...}}``):
 * ``detection_by_impulse``: per link, the detection rate in 8 bins of |impulse|, and
   ``smallest_detectable_impulse_Ns``: per link the lower edge of the lowest bin from which on
   every bin has >= 95 % of its hits detected (None: no such bin);
+* ``detection_by_position``: per link, the detection rate in 8 bins of the hit's position along
+  the link (m, from the link's drawn range), and ``bins_below_target``: the bins under 95 %
+  (where a blind zone shows);
+* ``own_isolation`` (the momentum observer): the link its theory gives at its own detections
+  (``campaign._momentum_isolation``), whatever detector drove the reaction: ``link_accuracy``,
+  and the position error on link 2 (the one link where joint torques give a position);
 * ``price`` (with a calibration): per false-alarm rate of the calibration's tail fit, its
   threshold and the smallest detectable impulse per link at it (offline, from the recorded
   window and pre-impact maxima); ``roc_per_hour``: the same sweep, the detection rate against
@@ -67,6 +73,7 @@ def poisson_interval(n: int, exposure: float, level: float = 0.95) -> tuple[floa
 
 DETECTION_TARGET = 0.95
 IMPULSE_BINS = 8
+POSITION_BINS = 8
 
 
 def _detected_at(r: dict[str, Any], d: str, level: float) -> bool:
@@ -104,6 +111,53 @@ def detection_by_impulse(hits: list[dict[str, Any]], detected: list[bool]) -> di
             "smallest_detectable_impulse_Ns": smallest,
         }
     return out
+
+
+def detection_by_position(hits: list[dict[str, Any]], detected: list[bool]) -> dict[str, Any]:
+    """Per link: detection rate in POSITION_BINS bins of the hit's position (m) along the link.
+
+    The bins span the link's drawn positions (its smallest to its largest); ``bins_below_target``
+    lists the [lo, hi] (m) of the bins whose rate is below DETECTION_TARGET.
+    """
+    out: dict[str, Any] = {}
+    for link in sorted({int(r["link"]) for r in hits}):
+        sel = [i for i, r in enumerate(hits) if int(r["link"]) == link]
+        pos = np.array([float(hits[i]["position_m"]) for i in sel])
+        det = np.array([detected[i] for i in sel], dtype=float)
+        edges = np.linspace(pos.min(), pos.max() + 1e-9, POSITION_BINS + 1)
+        idx = np.clip(np.digitize(pos, edges) - 1, 0, POSITION_BINS - 1)
+        n = [int(np.sum(idx == b)) for b in range(POSITION_BINS)]
+        rate = [float(det[idx == b].mean()) if n[b] else None for b in range(POSITION_BINS)]
+        below = [
+            [float(edges[b]), float(edges[b + 1])]
+            for b in range(POSITION_BINS)
+            if rate[b] is not None and rate[b] < DETECTION_TARGET
+        ]
+        out[str(link)] = {
+            "edges_m": [float(e) for e in edges],
+            "hits": n,
+            "rate": rate,
+            "bins_below_target": below,
+        }
+    return out
+
+
+def _own_isolation(hits: list[dict[str, Any]], d: str) -> dict[str, Any] | None:
+    """A detector's own isolation at its own detections (the momentum observer's theory)."""
+    iso = [r["detectors"][d]["isolation"] for r in hits if r["detectors"][d].get("isolation")]
+    if not iso:
+        return None
+    by_link = {
+        str(k): sum(bool(i["link_right"]) for i, r in zip(iso, hits, strict=False) if int(r["link"]) == k)
+        for k in (1, 2)
+    }
+    pos = [i["position_error_m"] for i in iso if i["link"] == 2 and i["position_error_m"] is not None]
+    return {
+        "detections": len(iso),
+        "link_accuracy": sum(bool(i["link_right"]) for i in iso) / len(iso),
+        "link_right_by_true_link": by_link,
+        "position_error_m_p50_link2": _p(pos, 50),
+    }
 
 
 def _obstacles(obs: list[dict[str, Any]], d: str) -> dict[str, Any] | None:
@@ -225,6 +279,10 @@ def summarize_campaign(
         out[d]["smallest_detectable_impulse_Ns"] = {
             k: v["smallest_detectable_impulse_Ns"] for k, v in by_imp.items()
         }
+        out[d]["detection_by_position"] = detection_by_position(
+            hits, [bool(r["detectors"][d]["detected"]) for r in hits]
+        )
+        out[d]["own_isolation"] = _own_isolation(hits, d)
         out[d]["calibrated"] = calibration is not None
         if calibration is not None and d in calibration.get("price", {}):
             price = []
@@ -379,6 +437,28 @@ def write_report(
     for d, s in summary.items():
         sd = s["smallest_detectable_impulse_Ns"]
         lines.append(f"- {d}: " + ", ".join(f"link {k}: {f(v)} N s" for k, v in sd.items()))
+    lines += [
+        "",
+        "Detection by position along the link (rate in each of 8 bins, hits in brackets; a bin under "
+        "95 % is a blind zone):",
+        "",
+    ]
+    for d, s in summary.items():
+        for link, b in s["detection_by_position"].items():
+            e = b["edges_m"]
+            cells = ", ".join(
+                f"{e[i]:.3f}-{e[i + 1]:.3f} m: {f(b['rate'][i], '.2f')} ({b['hits'][i]})"
+                for i in range(len(b["hits"]))
+            )
+            lines.append(f"- {d}, link {link}: {cells}")
+    for d, s in summary.items():
+        oi = s.get("own_isolation")
+        if oi:
+            lines.append(
+                f"- {d}'s own isolation (its theory, at its {oi['detections']} detections): link right "
+                f"{f(oi['link_accuracy'])}, position error p50 on link 2 "
+                f"{f(oi['position_error_m_p50_link2'])} m"
+            )
     if calibration is not None:
         p = calibration["parameters"]
         lines += [

@@ -14,8 +14,9 @@ campaign seed and the run's id. Keys:
   [lo, hi] s, ``impulse`` [lo, hi] N s (magnitude; the sign is drawn too), or one range per
   link, ``{1: [lo, hi], 2: [lo, hi]}`` (link 2 is lighter: the same impulse bends it ~3x more);
 * ``reaction``: the smc reaction; ``detector``: the detector whose events drive the reaction
-  (``nis`` | ``paper``); ``detectors``: the detectors evaluated side by side from the recorded
-  statistics (``paper``: r(k) > ε, ``nis``: NIS > its χ² threshold);
+  (``nis`` | ``paper`` | ``momentum``); ``detectors``: the detectors evaluated side by side from
+  the recorded statistics (``paper``: r(k) > ε, ``nis``: NIS > its threshold, ``momentum``: the
+  rigid arm's generalized-momentum residual, joints only, run beside the UKF);
 * ``obstacles``: ``runs`` runs in which the arm runs into a fixed post instead of an impulse
   hit: the post is placed so that link ``links`` at ``position`` (fraction of L_i) meets it at
   ``time`` [lo, hi] s of the nominal motion (``campaign_obstacles.place_obstacle``);
@@ -42,7 +43,7 @@ from flexarm_launch.node_params import resolve_in, resolve_scenario
 from flexarm_launch.scenario import ScenarioError, link_extents, validate
 
 CAMPAIGN_DIR = Path(__file__).resolve().parents[2] / "config" / "campaigns"
-DETECTORS = ("paper", "nis")
+DETECTORS = ("paper", "nis", "momentum")
 
 DEFAULTS: dict[str, Any] = {
     "name": "campaign",
@@ -263,6 +264,8 @@ def _scenario_for(c: dict[str, Any], base_raw: dict[str, Any], seed: int, collis
     params = copy.deepcopy(sc.get("parameters") or {})
     for node, over in c["parameters"].items():
         params.setdefault(node, {}).update(over)
+    if "momentum" in c["detectors"] or c["detector"] == "momentum":
+        params.setdefault("ukf", {})["momentum_observer"] = True  # its statistic, recorded beside the UKF's
     sc["parameters"] = params
     return sc
 

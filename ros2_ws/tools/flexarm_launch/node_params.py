@@ -76,8 +76,9 @@ def node_parameters(sc: Scenario, *, autostart: bool, min_subscribers: int) -> d
         "initial_theta2": float(d["initial_state"]["theta2"]),
     }
     ukf["paper_threshold"] = float(det["paper_threshold"])
-    if det["nis_threshold"] is not None:
-        ukf["nis_threshold"] = float(det["nis_threshold"])
+    for key in ("nis_threshold", "momentum_threshold"):
+        if det[key] is not None:
+            ukf[key] = float(det[key])
     smc: dict[str, Any] = {
         "modes": int(d["modes"]),
         "dt": float(d["dt"]),  # the scenario's sample period reaches all three nodes

@@ -53,9 +53,12 @@ class OfflineRun:
     nis: np.ndarray
     innovation: np.ndarray  # ν(k) = y(k) − ŷ(k|k−1) (4 outputs; NaN without an estimate)
     innovation_var: np.ndarray  # diagonal of P_yy(k|k−1), eq. (29)
+    momentum: np.ndarray  # the momentum observer's statistic (NaN while it is off)
+    momentum_residual: np.ndarray  # its residual r (N m) on (theta1, theta2)
+    theta_measured: np.ndarray  # the potentiometers' (theta1, theta2) of y(k), rad
     threshold: float
     detector: str
-    thresholds: dict[str, float]  # every detector's threshold in this run ("paper", "nis")
+    thresholds: dict[str, float]  # every detector's threshold in this run ("paper", "nis", "momentum")
     torque: np.ndarray  # command f(k) (N m)
     reference: np.ndarray  # m
     mode: list[str]
@@ -65,6 +68,7 @@ class OfflineRun:
     events: list[dict[str, Any]] = field(default_factory=list)
     stopped_by_range_check: str | None = None
     wall_s: float = 0.0
+    momentum_observer: Any = None  # the estimator's MomentumObserver (its isolation), None when off
 
     @property
     def detection_sample(self) -> int | None:
@@ -156,6 +160,9 @@ def run_scenario(sc: Scenario, progress: Any = None, passive_from: int | str | N
         "nis": np.full(K + 1, np.nan),
         "innovation": np.full((K + 1, 4), np.nan),
         "innovation_var": np.full((K + 1, 4), np.nan),
+        "momentum": np.full(K + 1, np.nan),
+        "momentum_residual": np.full((K + 1, 2), np.nan),
+        "theta_measured": np.zeros((K + 1, 2)),
         "torque": np.zeros((K + 1, 2)),
         "reference": np.full((K + 1, 2), np.nan),
         "hold": np.full((K + 1, 2), np.nan),
@@ -176,12 +183,15 @@ def run_scenario(sc: Scenario, progress: Any = None, passive_from: int | str | N
         rec["truth"][k], rec["tip"][k] = v, model.tip_position(v)
         rec["applied"][k], rec["collision_applied"][k] = applied, acted
         rec["contact_force"][k], rec["deflection"][k], rec["stress"][k] = plant.contact_force, ratio, stress
+        rec["theta_measured"][k] = y[2:4]
         torques = () if k == 0 else (applied,)
         e = est.process(ReadySample(t_ns, y, torques, ("effort",) * len(torques), k == 0))
         if e is not None:
             res = e.result
             rec["estimate"][k], rec["est_tip"][k], rec["r"][k], rec["nis"][k] = res.x, e.tip, res.r, res.nis
             rec["innovation"][k], rec["innovation_var"][k] = res.innovation, res.S.diagonal()
+            if e.momentum is not None:
+                rec["momentum"][k], rec["momentum_residual"][k] = e.momentum.statistic, e.momentum.residual
             if e.monitor.event:
                 sel, iso = e.monitor.selected, e.isolation
                 onset = iso.onset if iso is not None else t_ns  # CollisionEvent.estimated_time (ns)
@@ -247,13 +257,14 @@ def run_scenario(sc: Scenario, progress: Any = None, passive_from: int | str | N
         **cut,
         threshold=float(est.monitor.threshold),
         detector=est.monitor.method,
-        thresholds={"paper": float(est.monitor.paper.threshold), "nis": float(est.monitor.nis.threshold)},
+        thresholds={d: float(x.threshold) for d, x in est.monitor.detectors.items()},
         mode=modes[:n],
         reaction=ctrl.cfg.reaction,
         stop_reason=stops[:n],
         events=events,
         stopped_by_range_check=stopped,
         wall_s=time.perf_counter() - t0,
+        momentum_observer=est.momentum,
     )
 
 

@@ -52,6 +52,8 @@ DEFAULTS: dict[str, Any] = {
         "paper_threshold": 1.0e-7,
         "nis_threshold": None,
         "false_alarm_probability": 1.0 / 3.6e6,
+        # null: the ukf node's momentum_threshold (its parameter table / parameter files)
+        "momentum_threshold": None,
     },
     "noise": {"process": True, "observation": True},
     "parameters": {"plant": {}, "ukf": {}, "smc": {}, "recorder": {}},
@@ -110,7 +112,7 @@ def obstacle_defaults() -> dict[str, Any]:
     return {"x": None, "y": None, "radius": 0.01, "stiffness": law["stiffness"], "damping": law["damping"]}
 
 
-METHODS = ("paper", "nis")
+METHODS = ("paper", "nis", "momentum")
 
 
 @dataclass(frozen=True)
@@ -344,8 +346,9 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     if det["method"] not in METHODS:
         raise ScenarioError("detector.method", f"must be one of {', '.join(METHODS)}, got {det['method']!r}")
     _num(d, "detector.paper_threshold", det["paper_threshold"], positive=True)
-    if det["nis_threshold"] is not None:
-        _num(d, "detector.nis_threshold", det["nis_threshold"], positive=True)
+    for key in ("nis_threshold", "momentum_threshold"):
+        if det[key] is not None:
+            _num(d, f"detector.{key}", det[key], positive=True)
     p_fa = _num(d, "detector.false_alarm_probability", det["false_alarm_probability"], positive=True)
     if p_fa >= 1.0:
         raise ScenarioError("detector.false_alarm_probability", f"must be < 1, got {p_fa}")
