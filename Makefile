@@ -13,7 +13,7 @@ PYTEST_ARGS ?=
 CORE_TESTS := $(wildcard flexarm_sim/test/test_core_*.py) flexarm_estimator/test flexarm_controller/test \
 	--ignore=flexarm_estimator/test/test_ukf_node.py --ignore=flexarm_controller/test/test_smc_node.py
 
-.PHONY: setup demo test test-blas lint format bench bench-campaign clean distclean
+.PHONY: setup demo test test-blas lint format bench bench-campaign bench-false-alarms clean distclean
 
 setup:            ## venv + pinned deps + CMake fix + colcon build (idempotent)
 	bash scripts/setup.sh
@@ -45,6 +45,9 @@ bench: setup      ## benchmarks: print figures (no pass/fail)
 
 bench-campaign: setup  ## 1000 calibrated mismatch runs on the embedded Dask cluster (~15 min)
 	$(ACT) && python bench/bench_campaign.py
+
+bench-false-alarms: setup  ## 3.7 h of collision-free mismatch runs: each detector's false-alarm rate, 95 % interval (~1 h)
+	$(ACT) && python bench/bench_false_alarms.py
 
 clean:
 	rm -rf $(OUT) ros2_ws/build ros2_ws/install ros2_ws/log

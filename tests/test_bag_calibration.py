@@ -273,6 +273,7 @@ def test_cli_refuses_without_traceback_and_calibrates(tmp_path):
     assert set(load_calibration(out)) == {
         "nis_threshold",
         "paper_threshold",
+        "strain_nis_threshold",
         "momentum_threshold",
         "strain_model_error",
     }

@@ -135,7 +135,13 @@ def test_calibrated_campaign_with_obstacles_end_to_end(tmp_path):
     assert res.returncode == 0, res.stdout + res.stderr
     cal = json.loads((out / "calibration.json").read_text())
     values = load_calibration(out / "calibration.yaml")  # a ROS 2 parameter file of the ukf node
-    assert set(values) == {"nis_threshold", "paper_threshold", "momentum_threshold", "strain_model_error"}
+    assert set(values) == {
+        "nis_threshold",
+        "paper_threshold",
+        "strain_nis_threshold",
+        "momentum_threshold",
+        "strain_model_error",
+    }
     assert values == pytest.approx(cal["parameters"])
     assert cal["runs"] == 10 and len(set(cal["seeds"])) == 10
     results = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]

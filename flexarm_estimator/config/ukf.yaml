@@ -47,6 +47,7 @@
     paper_threshold: 1.0e-7       # epsilon of eq. (36), output-unit^2 (section 6.2)
     nis_false_alarm_probability: 2.777777777777778e-07   # per sample; 1/3.6e6 = one per hour at 1 kHz -> 36.09
     nis_threshold: 0.0            # > 0 overrides the chi-square(4) quantile of the probability above
+    strain_nis_threshold: 0.0     # the strain channels' NIS (2 dof); 0: the chi-square(2) quantile (30.2 at one per hour)
     # the generalized-momentum observer of the rigid arm (joints only: potentiometers and torques;
     # momentum.py, design.md "momentum observer"): the industrial baseline beside the UKF's detectors
     momentum_observer: false      # run it beside the UKF (always on when detector is momentum)

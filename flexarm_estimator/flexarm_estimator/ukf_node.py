@@ -234,6 +234,7 @@ class UkfNode(FlexarmNode):
         msg.tip.y = float(est.tip[1])
         msg.residual_r = r.r
         msg.nis = r.nis
+        msg.strain_nis = float(mon.strain_nis.statistic)
         mom = est.momentum
         if mom is None:
             msg.momentum = math.nan

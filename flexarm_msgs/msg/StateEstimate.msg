@@ -20,6 +20,10 @@ float64 residual_r
 # (eqs. 28-29); chi-square with 4 degrees of freedom when collision-free
 float64 nis
 
+# the NIS of the two strain channels alone (the 2 x 2 strain block of P_yy); chi-square with
+# 2 degrees of freedom when collision-free
+float64 strain_nis
+
 # generalized-momentum observer of the rigid arm (joints only: potentiometers and torques;
 # flexarm_estimator core/momentum.py): statistic max_i |r_i| / sigma_i and residual r on
 # (theta1, theta2), N m; NaN while the observer is off (ukf parameter momentum_observer)

@@ -94,6 +94,7 @@ class UkfSettings:
     paper_threshold: float
     nis_false_alarm_probability: float
     nis_threshold: float
+    strain_nis_threshold: float
     momentum_observer: bool
     momentum_threshold: float
     momentum_gain: float
@@ -249,6 +250,7 @@ def build_estimator(s: UkfSettings, model: Any = None) -> CollisionEstimator:
         rearm_time=s.rearm_time,
         dt=float(model.dt),
         momentum_threshold=s.momentum_threshold,
+        strain_nis_threshold=s.strain_nis_threshold if s.strain_nis_threshold > 0.0 else None,
     )
     if s.nis_threshold > 0.0:
         monitor.nis.threshold = s.nis_threshold

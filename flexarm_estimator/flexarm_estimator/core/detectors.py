@@ -2,7 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """Collision detectors: two on the UKF innovation (section 4, eqs. 34-36, NIS), one on the joints.
 
-Three statistics are computed for every sample:
+Four statistics are computed for every sample:
 
 * ``paper``: r(k) = μᵀμ with μ(k) = y(k) − C v̂(k|k) (eqs. 34, 36), against a fixed
   ε (the paper's 1e-7, units of y²).
@@ -11,6 +11,14 @@ Three statistics are computed for every sample:
   its threshold follows from a false-alarm probability per sample:
   χ²_m.isf(p); the default p = 1/3.6e6 (one false alarm per hour at 1 kHz)
   gives 36.09.
+* ``strain_nis``: the NIS of the two strain channels alone, ν_sᵀ P_yy,ss⁻¹ ν_s (χ² with 2 degrees
+  of freedom for a consistent filter; its default threshold χ²₂.isf(p), 30.2 at one per hour).
+  Beyond the paper: on a plant whose hub inertias and tip masses differ from the filter's, the
+  joint channels' innovations carry that model error in free motion, and they set the calibrated
+  NIS threshold (measured, ``mismatch`` family: the largest collision-free NIS came from the
+  joints, 46 of 47), while a hit shows in the strain first; a hit on link 1's tip unit (a 0.3 kg
+  mass: it moves more than it bends the beam) stays under the full NIS's threshold for 12-20 ms
+  and crosses the strain NIS's in 5-12 ms (design.md, "blind zone").
 * ``momentum``: the generalized-momentum residual of the rigid arm from the potentiometers and
   the commanded torques (``momentum.py``; the industrial baseline, no strain sensors),
   s = max_i |r_i| / σ_i against a calibrated threshold.
@@ -25,10 +33,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 from scipy.stats import chi2
 
 #: Detector names (the ``detector`` parameter of the node).
-METHODS = ("paper", "nis", "momentum")
+METHODS = ("paper", "nis", "strain_nis", "momentum")
+
+#: The strain channels of y (eq. 13): the block of ``strain_nis``.
+STRAIN_CHANNELS = (0, 1)
 
 #: The paper's ε of section 6.2 (units of y², i.e. rad² for the potentiometers).
 DEFAULT_PAPER_THRESHOLD = 1e-7
@@ -46,6 +58,17 @@ DEFAULT_REARM_TIME = 0.2
 
 class DetectorError(ValueError):
     """A bad detector parameter (names the parameter)."""
+
+
+def block_nis(innovation: np.ndarray, S: np.ndarray, channels: tuple[int, int] = STRAIN_CHANNELS) -> float:
+    """NIS of two channels of y: ν_bᵀ S_bb⁻¹ ν_b with the 2 × 2 block of P_yy (closed-form inverse)."""
+    i, j = channels
+    a, b, d = float(S[i, i]), float(S[i, j]), float(S[j, j])
+    x, y = float(innovation[i]), float(innovation[j])
+    det = a * d - b * b
+    if not det > 0.0:
+        return math.inf
+    return (d * x * x - 2.0 * b * x * y + a * y * y) / det
 
 
 def nis_threshold(false_alarm_probability: float, dof: int = 4) -> float:
@@ -122,6 +145,7 @@ class MonitorOutput:
     paper: Decision
     nis: Decision
     momentum: Decision
+    strain_nis: Decision
 
     @property
     def selected(self) -> Decision:
@@ -143,6 +167,7 @@ class CollisionMonitor:
     paper_threshold : ε of section 6.2 (units of y²).
     nis_false_alarm_probability : target false-alarm probability per sample of the NIS test.
     momentum_threshold : threshold of max_i |r_i| / σ_i of the momentum observer.
+    strain_nis_threshold : threshold of the strain NIS (None: χ²₂ at ``nis_false_alarm_probability``).
     rearm_time : quiet time (s) before a latched detector re-arms.
     dt : sample period (s).
     dof : number of observations m (4).
@@ -158,6 +183,7 @@ class CollisionMonitor:
         momentum_threshold: float = DEFAULT_MOMENTUM_THRESHOLD,
         dt: float = 1e-3,
         dof: int = 4,
+        strain_nis_threshold: float | None = None,
     ) -> None:
         if method not in METHODS:
             raise DetectorError(f"detector: expected one of {METHODS}, got {method!r}")
@@ -174,11 +200,19 @@ class CollisionMonitor:
         if not (math.isfinite(momentum_threshold) and momentum_threshold > 0.0):
             raise DetectorError(f"momentum_threshold: must be positive and finite, got {momentum_threshold}")
         self.momentum = LatchedThreshold(float(momentum_threshold), rearm_samples)
+        if strain_nis_threshold is None:
+            strain_nis_threshold = nis_threshold(nis_false_alarm_probability, len(STRAIN_CHANNELS))
+        self.strain_nis = LatchedThreshold(float(strain_nis_threshold), rearm_samples)
 
     @property
     def detectors(self) -> dict[str, LatchedThreshold]:
         """Every detector by name."""
-        return {"paper": self.paper, "nis": self.nis, "momentum": self.momentum}
+        return {
+            "paper": self.paper,
+            "nis": self.nis,
+            "strain_nis": self.strain_nis,
+            "momentum": self.momentum,
+        }
 
     @property
     def threshold(self) -> float:
@@ -195,9 +229,14 @@ class CollisionMonitor:
         self.paper.reset()
         self.nis.reset()
         self.momentum.reset()
+        self.strain_nis.reset()
 
-    def __call__(self, r: float, nis: float, momentum: float = 0.0) -> MonitorOutput:
-        """Run the detectors on r(k) (eq. 36), NIS(k) and the momentum statistic."""
+    def __call__(self, r: float, nis: float, momentum: float = 0.0, strain_nis: float = 0.0) -> MonitorOutput:
+        """Run the detectors on r(k) (eq. 36), NIS(k), the momentum statistic and the strain NIS."""
         return MonitorOutput(
-            method=self.method, paper=self.paper(r), nis=self.nis(nis), momentum=self.momentum(momentum)
+            method=self.method,
+            paper=self.paper(r),
+            nis=self.nis(nis),
+            momentum=self.momentum(momentum),
+            strain_nis=self.strain_nis(strain_nis),
         )

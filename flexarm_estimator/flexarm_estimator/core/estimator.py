@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .assembler import ReadySample
-from .detectors import CollisionMonitor, MonitorOutput
+from .detectors import CollisionMonitor, MonitorOutput, block_nis
 from .isolation import ImpactIsolator, Isolation
 from .momentum import MomentumObserver, MomentumSample
 from .ukf import FlexArmUKF, UpdateResult
@@ -188,7 +188,8 @@ class CollisionEstimator:
         if self.momentum is not None:
             consecutive = not restarted and len(sample.torques) == 1
             mom = self.momentum.step(sample.y, sample.torques[0] if consecutive else None)
-        mon = self.monitor(result.r, result.nis, 0.0 if mom is None else mom.statistic)
+        s_nis = block_nis(result.innovation, result.S)
+        mon = self.monitor(result.r, result.nis, 0.0 if mom is None else mom.statistic, s_nis)
         iso = refined = None
         if self.isolator is not None:
             if restarted or len(sample.torques) != 1:

@@ -103,8 +103,9 @@ UKF_PARAMETERS: tuple[Param, ...] = (
         "detector",
         "string",
         "paper",
-        "which detector raises collision events: paper (r > epsilon, eq. 36), nis (chi-square) or "
-        "momentum (the rigid arm's generalized-momentum residual, joints only)",
+        "which detector raises collision events: paper (r > epsilon, eq. 36), nis (chi-square), "
+        "strain_nis (the NIS of the strain channels) or momentum (the rigid arm's generalized-momentum "
+        "residual, joints only)",
         one_of=METHODS,
     ),
     Param("paper_threshold", "double", 1e-7, "epsilon of eq. (36) (section 6.2)", "output unit^2", gt=0.0),
@@ -121,6 +122,13 @@ UKF_PARAMETERS: tuple[Param, ...] = (
         "double",
         0.0,
         "NIS threshold; > 0 overrides the chi-square(4) quantile above",
+        ge=0.0,
+    ),
+    Param(
+        "strain_nis_threshold",
+        "double",
+        0.0,
+        "threshold of the strain channels' NIS; 0: the chi-square(2) quantile of nis_false_alarm_probability",
         ge=0.0,
     ),
     Param(

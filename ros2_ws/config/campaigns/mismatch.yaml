@@ -1,5 +1,6 @@
-# A plant richer than the filter: N = 6 modes, E +-5 %, tip masses +-10 % (drawn per run from the
-# seed); ukf and smc keep the nominal N = 2 model. Otherwise as paper.yaml.
+# A plant richer than the filter: N = 6 modes, E +-10 %, tip masses +-15 %, hub inertias +-10 %
+# (drawn per run from the seed, uniformly); ukf and smc keep the nominal N = 2 model. Otherwise as
+# paper.yaml. The family the shipped NIS and momentum defaults are calibrated on (issue #25).
 #
 # flexarm campaign mismatch --calibrate --out DIR first sets the thresholds for one false alarm per
 # hour (and measures the free-motion strain model error) on collision-free runs of this truth model,
@@ -20,12 +21,18 @@ base: nis_collision
 runs: 140
 collision_free_runs: 20
 seed: 0
-truth: {modes: 6, perturb: {youngs_modulus: 0.05, tip_mass1: 0.1, tip_mass2: 0.1}}
+truth: {modes: 6, perturb: {youngs_modulus: 0.1, tip_mass1: 0.15, tip_mass2: 0.15, hub_inertia1: 0.1, hub_inertia2: 0.1}}
 hits: {links: [1, 2], position: [0.1, 1.0], time: [0.5, 2.0], impulse: {1: [0.04, 0.08], 2: [0.008, 0.018]}}
 obstacles: {runs: 70, links: [1, 2], position: [0.3, 1.0], time: [0.5, 1.8], radius: [0.005, 0.02]}
 reaction: suspend
-detector: nis
-detectors: [paper, nis]
+# the reaction acts on the strain channels' NIS: the full NIS's calibrated threshold is set by the
+# joint channels' model error (hub inertias, tip masses), and a hit on link 1's tip unit stays
+# under it (design.md, "blind zone"); every detector is evaluated side by side
+detector: strain_nis
+detectors: [paper, nis, strain_nis, momentum]
+# a hit on link 1's tip unit (a 0.3 kg mass) shows in the strain 5-12 ms after the impact: the
+# positions do not jump, and the beam bends as the first modes rise
+detection_window: 0.02
 calibration: {runs: 60, false_alarms_per_hour: 1.0, strain_model_error: measure, passes: 2}
 # the base's ukf keeps strain_model_error_after_event = 1e-6 (nis_collision.yaml): after an impact the
 # modes the filter leaves out ring for seconds in the root strain

@@ -142,7 +142,11 @@ def ukf_parameters(
         params["arm_params_file"] = str(ap.resolve())
     # the momentum observer runs beside the filter: it needs only the potentiometers and the commands
     params.update(
-        nis_threshold=DISARMED, paper_threshold=DISARMED, momentum_threshold=DISARMED, momentum_observer=True
+        nis_threshold=DISARMED,
+        paper_threshold=DISARMED,
+        strain_nis_threshold=DISARMED,
+        momentum_threshold=DISARMED,
+        momentum_observer=True,
     )
     return params, str(sc["name"])
 
@@ -185,7 +189,14 @@ def filter_bag(data: BagSensorData, params: dict[str, Any], strain_model_error: 
             if sample.driver_restart or sample.gap_reset:
                 est.reset()  # the node: v̂0, P0, detectors re-armed
             if cur is None or sample.first:
-                cur = {"innovation": [], "innovation_var": [], "nis": [], "r": [], "momentum": []}
+                cur = {
+                    "innovation": [],
+                    "innovation_var": [],
+                    "nis": [],
+                    "r": [],
+                    "momentum": [],
+                    "strain_nis": [],
+                }
                 runs.append(cur)
             e = est.process(sample)
             if e is None:  # the node publishes nothing for it
@@ -197,6 +208,7 @@ def filter_bag(data: BagSensorData, params: dict[str, Any], strain_model_error: 
             cur["nis"].append(float(res.nis))
             cur["r"].append(float(res.r))
             cur["momentum"].append(math.nan if e.momentum is None else e.momentum.statistic)
+            cur["strain_nis"].append(float(e.monitor.strain_nis.statistic))
             samples += 1
 
     for kind, i in zip(data.seq_kind.tolist(), data.seq_index.tolist(), strict=True):
@@ -220,6 +232,7 @@ def filter_bag(data: BagSensorData, params: dict[str, Any], strain_model_error: 
                 dt,
                 float(s.strain_model_error),
                 np.array(r["momentum"]),
+                np.array(r["strain_nis"]),
             )
         )
     return BagRun(stats, samples, asdict(asm.counters), no_estimate)

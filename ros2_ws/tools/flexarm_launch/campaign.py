@@ -147,7 +147,7 @@ def evaluate_run(spec: RunSpec, detectors: list[str], window_s: float) -> dict[s
         run = run_scenario(sc)
         dt = float(sc["dt"])
         det = sc["detector"]
-        stats = {"paper": run.r, "nis": run.nis, "momentum": run.momentum}
+        stats = {"paper": run.r, "nis": run.nis, "strain_nis": run.strain_nis, "momentum": run.momentum}
         rearm = max(1, round(0.2 / dt))
         n = len(run.t_ns)
         k_c: int | None = None
@@ -277,15 +277,18 @@ def run_campaign(
     scheduler: str | None = None,
     workers: int | None = None,
     resume: bool = False,
-    window_s: float = 0.005,
+    window_s: float | None = None,
     calibrate: bool = False,
 ) -> list[dict[str, Any]]:
     """Run every run of the campaign not yet in ``out_dir/results.jsonl``; return all results.
 
     ``calibrate``: first run the calibration (``campaign_calibrate``) unless ``out_dir`` already
     holds one; an existing ``calibration.yaml`` in ``out_dir`` is applied to every run (so a
-    resumed campaign runs as it started).
+    resumed campaign runs as it started). ``window_s``: the detection window (default: the
+    campaign's ``detection_window``).
     """
+    if window_s is None:
+        window_s = float(c["detection_window"])
     from dask.distributed import Client, LocalCluster, as_completed
 
     from flexarm_launch.campaign_calibrate import CALIBRATION_YAML, load_calibration

@@ -70,7 +70,11 @@ def calibration_scenario(spec: RunSpec, strain_model_error: float | None) -> tup
     ukf = params.setdefault("ukf", {})
     # every detector is calibrated, the momentum observer too (as ``flexarm calibrate`` from bags does)
     ukf.update(
-        nis_threshold=DISARMED, paper_threshold=DISARMED, momentum_threshold=DISARMED, momentum_observer=True
+        nis_threshold=DISARMED,
+        paper_threshold=DISARMED,
+        strain_nis_threshold=DISARMED,
+        momentum_threshold=DISARMED,
+        momentum_observer=True,
     )
     if strain_model_error is not None:
         ukf["strain_model_error"] = float(strain_model_error)
@@ -90,6 +94,7 @@ def run_statistics(
     dt: float,
     strain_model_error: float,
     momentum: np.ndarray | None = None,
+    strain_nis: np.ndarray | None = None,
 ) -> dict[str, Any]:
     """What the calibration keeps of one collision-free run of the filter with its detectors disarmed.
 
@@ -113,6 +118,8 @@ def run_statistics(
         "nis": np.asarray(nis).astype(np.float32).tolist(),
         "paper": np.asarray(r).astype(np.float32).tolist(),
     }
+    if strain_nis is not None:
+        out["strain_nis"] = np.asarray(strain_nis).astype(np.float32).tolist()
     if momentum is not None and np.any(np.isfinite(momentum)):
         out["momentum"] = np.asarray(momentum).astype(np.float32).tolist()
     return out
@@ -126,7 +133,14 @@ def calibration_run(spec: RunSpec, strain_model_error: float | None) -> dict[str
     sc, sigma = calibration_scenario(spec, strain_model_error)
     run = run_scenario(sc)
     stats = run_statistics(
-        run.innovation, run.innovation_var, run.nis, run.r, float(sc["dt"]), sigma, run.momentum
+        run.innovation,
+        run.innovation_var,
+        run.nis,
+        run.r,
+        float(sc["dt"]),
+        sigma,
+        run.momentum,
+        run.strain_nis,
     )
     return {
         "run_id": spec.run_id,
@@ -252,7 +266,7 @@ def thresholds_from_statistics(
     hours = sum(r["duration_s"] for r in stats) / 3600.0
     target = float(false_alarms_per_hour)
     rates = tuple(sorted({target, *PRICE_RATES}, reverse=True))
-    present = [d for d in ("nis", "paper", "momentum") if all(d in r for r in stats)]
+    present = [d for d in ("nis", "paper", "strain_nis", "momentum") if all(d in r for r in stats)]
     tails = {d: fit_tail([np.asarray(r[d], float) for r in stats], hours, rates, rearm) for d in present}
     thr = {d: float(tails[d]["levels"][str(target)]) for d in tails}
     observed = {

@@ -8,7 +8,7 @@ Per detector (``summary.json``: ``{"nis": {...}, "paper": {...}, "momentum": {..
   impact (collision-free runs, and hit runs before the first sample that can show the hit),
   latched as the node latches them; ``false_alarms_per_hour`` over that collision-free time,
   with the exact 95 % Poisson interval ``false_alarms_per_hour_95``;
-* ``detection_rate``: share of hit runs detected within the detection window (5 ms) and with
+* ``detection_rate``: share of hit runs detected within the campaign's detection window and with
   no false alarm before; ``delay_ms_p50`` / ``delay_ms_p95`` over the detected runs;
 * isolation (the selected detector's events; the refined fit of ``collision_isolation`` where
   there is one): ``link_accuracy``, ``position_error_m_p50``, ``impulse_error_rel_p50``;
@@ -411,7 +411,8 @@ def write_report(
         f"Base scenario `{c['base_path']}`; {c['runs']} hit runs, {c['collision_free_runs']} collision-free "
         "runs; "
         f"seed {c['seed']}; truth model {c['truth'] or 'the filter model'}; reaction {c['reaction']}; "
-        f"events from `{c['detector']}`.",
+        f"events from `{c['detector']}`; a hit counts as detected within "
+        f"{1e3 * float(c.get('detection_window', 0.005)):g} ms of the impact.",
         "",
         "| detector | threshold | detection rate | delay p50 / p95 (ms) | false alarms (per hour, 95 %) | "
         "link right | position error p50 (m) | impulse error p50 | hold error p95 (mm) |",

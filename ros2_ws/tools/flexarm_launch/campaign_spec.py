@@ -14,9 +14,12 @@ campaign seed and the run's id. Keys:
   [lo, hi] s, ``impulse`` [lo, hi] N s (magnitude; the sign is drawn too), or one range per
   link, ``{1: [lo, hi], 2: [lo, hi]}`` (link 2 is lighter: the same impulse bends it ~3x more);
 * ``reaction``: the smc reaction; ``detector``: the detector whose events drive the reaction
-  (``nis`` | ``paper`` | ``momentum``); ``detectors``: the detectors evaluated side by side from
-  the recorded statistics (``paper``: r(k) > ε, ``nis``: NIS > its threshold, ``momentum``: the
-  rigid arm's generalized-momentum residual, joints only, run beside the UKF);
+  (``nis`` | ``strain_nis`` | ``paper`` | ``momentum``); ``detectors``: the detectors evaluated
+  side by side from the recorded statistics (``paper``: r(k) > ε, ``nis``: NIS > its threshold,
+  ``strain_nis``: the strain channels' NIS, ``momentum``: the rigid arm's generalized-momentum
+  residual, joints only, run beside the UKF);
+* ``detection_window`` (s, default 5 ms): a hit counts as detected when its detector's event comes
+  within this long of the impact (and no false alarm came before);
 * ``obstacles``: ``runs`` runs in which the arm runs into a fixed post instead of an impulse
   hit: the post is placed so that link ``links`` at ``position`` (fraction of L_i) meets it at
   ``time`` [lo, hi] s of the nominal motion (``campaign_obstacles.place_obstacle``);
@@ -43,7 +46,7 @@ from flexarm_launch.node_params import resolve_in, resolve_scenario
 from flexarm_launch.scenario import ScenarioError, link_extents, validate
 
 CAMPAIGN_DIR = Path(__file__).resolve().parents[2] / "config" / "campaigns"
-DETECTORS = ("paper", "nis", "momentum")
+DETECTORS = ("paper", "nis", "strain_nis", "momentum")
 
 DEFAULTS: dict[str, Any] = {
     "name": "campaign",
@@ -57,6 +60,7 @@ DEFAULTS: dict[str, Any] = {
     "reaction": "suspend",
     "detector": "nis",
     "detectors": ["paper", "nis"],
+    "detection_window": 0.005,
     "obstacles": {
         "runs": 0,
         "links": [1, 2],
@@ -226,6 +230,10 @@ def validate_campaign(raw: Any) -> dict[str, Any]:
     for key, allowed in (("detector", DETECTORS),):
         if c[key] not in allowed:
             raise CampaignError(f"{key}: must be one of {', '.join(allowed)}, got {c[key]!r}")
+    win = c["detection_window"]
+    if isinstance(win, bool) or not isinstance(win, int | float) or not (0.0 < float(win) <= 1.0):
+        raise CampaignError(f"detection_window: a time in (0, 1] s, got {win!r}")
+    c["detection_window"] = float(win)
     dets = c["detectors"]
     if not (isinstance(dets, list) and dets and all(d in DETECTORS for d in dets)):
         raise CampaignError(f"detectors: must be a non-empty list of {', '.join(DETECTORS)}, got {dets!r}")

@@ -76,7 +76,7 @@ def node_parameters(sc: Scenario, *, autostart: bool, min_subscribers: int) -> d
         "initial_theta2": float(d["initial_state"]["theta2"]),
     }
     ukf["paper_threshold"] = float(det["paper_threshold"])
-    for key in ("nis_threshold", "momentum_threshold"):
+    for key in ("nis_threshold", "strain_nis_threshold", "momentum_threshold"):
         if det[key] is not None:
             ukf[key] = float(det[key])
     smc: dict[str, Any] = {

@@ -53,6 +53,7 @@ class OfflineRun:
     nis: np.ndarray
     innovation: np.ndarray  # ν(k) = y(k) − ŷ(k|k−1) (4 outputs; NaN without an estimate)
     innovation_var: np.ndarray  # diagonal of P_yy(k|k−1), eq. (29)
+    strain_nis: np.ndarray  # the NIS of the strain channels alone
     momentum: np.ndarray  # the momentum observer's statistic (NaN while it is off)
     momentum_residual: np.ndarray  # its residual r (N m) on (theta1, theta2)
     theta_measured: np.ndarray  # the potentiometers' (theta1, theta2) of y(k), rad
@@ -160,6 +161,7 @@ def run_scenario(sc: Scenario, progress: Any = None, passive_from: int | str | N
         "nis": np.full(K + 1, np.nan),
         "innovation": np.full((K + 1, 4), np.nan),
         "innovation_var": np.full((K + 1, 4), np.nan),
+        "strain_nis": np.full(K + 1, np.nan),
         "momentum": np.full(K + 1, np.nan),
         "momentum_residual": np.full((K + 1, 2), np.nan),
         "theta_measured": np.zeros((K + 1, 2)),
@@ -190,6 +192,7 @@ def run_scenario(sc: Scenario, progress: Any = None, passive_from: int | str | N
             res = e.result
             rec["estimate"][k], rec["est_tip"][k], rec["r"][k], rec["nis"][k] = res.x, e.tip, res.r, res.nis
             rec["innovation"][k], rec["innovation_var"][k] = res.innovation, res.S.diagonal()
+            rec["strain_nis"][k] = e.monitor.strain_nis.statistic
             if e.momentum is not None:
                 rec["momentum"][k], rec["momentum_residual"][k] = e.momentum.statistic, e.momentum.residual
             if e.monitor.event:

@@ -52,7 +52,8 @@ DEFAULTS: dict[str, Any] = {
         "paper_threshold": 1.0e-7,
         "nis_threshold": None,
         "false_alarm_probability": 1.0 / 3.6e6,
-        # null: the ukf node's momentum_threshold (its parameter table / parameter files)
+        # null: the ukf node's strain_nis_threshold / momentum_threshold (its table / parameter files)
+        "strain_nis_threshold": None,
         "momentum_threshold": None,
     },
     "noise": {"process": True, "observation": True},
@@ -112,7 +113,7 @@ def obstacle_defaults() -> dict[str, Any]:
     return {"x": None, "y": None, "radius": 0.01, "stiffness": law["stiffness"], "damping": law["damping"]}
 
 
-METHODS = ("paper", "nis", "momentum")
+METHODS = ("paper", "nis", "strain_nis", "momentum")
 
 
 @dataclass(frozen=True)
@@ -346,7 +347,7 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     if det["method"] not in METHODS:
         raise ScenarioError("detector.method", f"must be one of {', '.join(METHODS)}, got {det['method']!r}")
     _num(d, "detector.paper_threshold", det["paper_threshold"], positive=True)
-    for key in ("nis_threshold", "momentum_threshold"):
+    for key in ("nis_threshold", "strain_nis_threshold", "momentum_threshold"):
         if det[key] is not None:
             _num(d, f"detector.{key}", det[key], positive=True)
     p_fa = _num(d, "detector.false_alarm_probability", det["false_alarm_probability"], positive=True)
