@@ -1,6 +1,10 @@
-# Beyond the paper: the same collision as paper_collision, detected by the
-# normalized innovation squared against the chi-square(4) quantile of one false
-# alarm per hour at 1 kHz (threshold computed by the estimator when null).
+# Beyond the paper: a 5x weaker hit than paper_collision, detected by the normalized innovation
+# squared of the strain channels (strain_nis; the full NIS, r(k) and the momentum observer run
+# beside it). The thresholds (one false alarm per hour) and the strain model error come from
+# ../calibration/mismatch.yaml: calibrated on the family of arms the mismatch campaign draws (N = 6,
+# E +-10 %, tip masses +-15 %, hub inertias +-10 %), not on the filter's own model, so that an arm
+# that is not the model does not false-alarm (on that family: no false alarm in 3.7 h, README).
+# On the filter's own model they are conservative. Why the strain NIS: design.md, "blind zone".
 name: nis_collision
 duration: 3.0
 dt: 0.001
@@ -9,8 +13,9 @@ mode: lockstep
 seed: 0
 initial_state: {theta1: 0.60, theta2: -0.72}
 trajectory: {D: 0.5, move_time: 2.0}
-collision: {link: 1, position: 0.15, time: 1.0, impulse: 0.1}  # N*s: a 10x weaker hit than paper_collision, which the paper detector misses
-detector: {method: nis, nis_threshold: null, false_alarm_probability: 2.777777777777778e-07}
+collision: {link: 1, position: 0.15, time: 1.0, impulse: 0.1}  # N*s: a 5x weaker hit than paper_collision, which the paper detector misses
+detector: {method: strain_nis}
+parameter_files: [../calibration/mismatch.yaml]
 noise: {process: true, observation: true}
 # ukf: process noise on the rate states as the plant's (a consistent filter: the chi-square threshold means
 # what it says; measured on 12 random hits of ~4 % deflection on either link: all detected at the first

@@ -16,7 +16,10 @@ trajectory: {D: 0.5, move_time: 2.0}
 collision: null
 obstacle: {x: -0.0037, y: 0.3879, radius: 0.01}   # m
 reaction: suspend
-detector: {method: nis, nis_threshold: null, false_alarm_probability: 2.777777777777778e-07}
+# the strain channels' NIS, with the thresholds and the strain model error calibrated on the mismatch
+# family (../calibration/mismatch.yaml; nis_collision.yaml says why)
+detector: {method: strain_nis}
+parameter_files: [../calibration/mismatch.yaml]
 noise: {process: true, observation: true}
 # ukf (ukf.yaml): process noise on the rate states only, as the plant's (process_noise_states): a
 # consistent filter whose NIS sees the contact force within 2-4 samples (with "all": ~25 ms); and the

@@ -245,7 +245,9 @@ def validate_campaign(raw: Any) -> dict[str, Any]:
     try:
         base_raw = yaml.safe_load(base.read_text()) or {}
         c["base_scenario"] = _scenario_for(c, base_raw, seed=c["seed"], collision=None)
-        validate(c["base_scenario"], source=str(base))
+        checked = validate(c["base_scenario"], source=str(base))
+        # the base's parameter_files as absolute paths: the runs are validated away from its directory
+        c["base_scenario"]["parameter_files"] = list(checked["parameter_files"])
     except ScenarioError as exc:
         raise CampaignError(f"base ({base.name}): {exc}") from None
     base_sc = validate(c["base_scenario"]).data
