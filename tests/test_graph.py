@@ -199,14 +199,14 @@ def test_paper_collision_tip_held_within_5_mm(collision_run):
 
 
 def test_nis_collision_detected_and_tip_held(tmp_path):
-    """The same impact point and time, a 0.1 N·s hit: NIS detector, suspend, hold within 5 mm."""
+    """The same impact point and time, a 0.1 N·s hit: the strain NIS (shipped), suspend, hold within 5 mm."""
     bag = tmp_path / "bag"
     res = launch([str(SCEN / "nis_collision.yaml"), "--record", str(bag)], next(_domain))
     assert res.returncode == 0, res.stdout + res.stderr
     msgs = read_bag(bag)
     t_first = _first_event_s(msgs)
     assert 1.000 <= t_first <= 1.005, t_first
-    assert msgs["/flexarm/collision"][0][1].method == "nis"
+    assert msgs["/flexarm/collision"][0][1].method == "strain_nis"
     assert _hold_error_after(msgs, t_first) <= 5e-3
     # the refined isolation, isolation_window (30 ms) after the event: link 1, 0.15 m, 0.1 N s, t_c = 1 s
     (iso,) = [m for _, m in msgs["/flexarm/collision_isolation"]]

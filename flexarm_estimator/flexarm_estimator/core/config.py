@@ -210,7 +210,11 @@ def observation_covariance(s: UkfSettings, after_event: bool = False) -> np.ndar
     """V of eq. (29): v I_4 (E = I), plus ``strain_model_error`` on the two strain channels.
 
     ``after_event``: with ``strain_model_error_after_event`` instead (from the first collision
-    event on, see ``CollisionEstimator``).
+    event on, see ``CollisionEstimator``), never less than ``strain_model_error``: an impact adds
+    ringing modes to the free motion's model error, it takes none away (a calibration that raises
+    ``strain_model_error`` above a scenario's after-event value once made V drop at the event, and
+    the estimate during a contact on a richer plant follow the strain too closely: an N = 6 truth's
+    link-2 contact ran into the range stop at 30 %; with the floor the hold stays within 9 mm).
 
     Beyond the paper. A filter of N modes per link leaves out the higher modes of a real beam
     (eq. 8 truncated), and those show most in the root strain (their curvature there grows
@@ -223,7 +227,9 @@ def observation_covariance(s: UkfSettings, after_event: bool = False) -> np.ndar
     matching (Mehra 1972) and writes it with the thresholds.
     """
     V = s.observation_noise * np.eye(4)
-    extra = s.strain_model_error_after_event if after_event else s.strain_model_error
+    extra = (
+        max(s.strain_model_error_after_event, s.strain_model_error) if after_event else s.strain_model_error
+    )
     V[0, 0] += extra
     V[1, 1] += extra
     return V
@@ -285,7 +291,7 @@ def build_estimator(s: UkfSettings, model: Any = None) -> CollisionEstimator:
         reopen_factor=s.reopen_factor,
         event_observation_covariance=(
             observation_covariance(s, after_event=True)
-            if s.strain_model_error_after_event != s.strain_model_error
+            if s.strain_model_error_after_event > s.strain_model_error
             else None
         ),
         momentum=momentum,

@@ -76,7 +76,8 @@ UKF_PARAMETERS: tuple[Param, ...] = (
         "strain_model_error_after_event",
         "double",
         0.0,
-        "the same from the first collision event on, until ukf/reset (an impact rings the left-out modes)",
+        "the same from the first collision event on, until ukf/reset (an impact rings the left-out modes); "
+        "never below strain_model_error",
         "rad^2",
         ge=0.0,
     ),

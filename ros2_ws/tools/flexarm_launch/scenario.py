@@ -115,6 +115,9 @@ def obstacle_defaults() -> dict[str, Any]:
 
 METHODS = ("paper", "nis", "strain_nis", "momentum")
 
+#: The shipped scenarios' directory (ros2_ws/config/scenarios).
+SHIPPED_SCENARIOS = Path(__file__).resolve().parents[2] / "config" / "scenarios"
+
 
 @dataclass(frozen=True)
 class Scenario:
@@ -379,7 +382,10 @@ def _parameter_file(key: str, f: Any, base_dir: Path | None) -> Path:
     if not isinstance(f, str) or not f:
         raise ScenarioError(f"{key}", f"must be a file name, got {f!r}")
     p = Path(f).expanduser()
-    for cand in (p, *(() if p.is_absolute() or base_dir is None else (base_dir / p,))):
+    # as given (absolute, or from the working directory), then beside the scenario, then beside the
+    # shipped scenarios (a shipped scenario copied elsewhere keeps its ../calibration/ files)
+    rel = () if p.is_absolute() else tuple(d / p for d in (base_dir, SHIPPED_SCENARIOS) if d is not None)
+    for cand in (p, *rel):
         if cand.is_file():
             return cand.resolve()
     raise ScenarioError(f"{key}", f"no such parameter file: {f}")
