@@ -34,7 +34,7 @@ runs: {runs}
 collision_free_runs: {free}
 seed: 3
 hits: {{links: [1, 2], position: [0.3, 1.0], time: [0.5, 0.7], impulse: [0.02, 0.1]}}
-detectors: [paper, nis, momentum]
+detectors: [paper, nis, strain_nis, momentum]
 """
 KEYS = {
     "runs",
@@ -75,7 +75,7 @@ def _check_report(out: Path, runs: int, free: int) -> None:
     ids = [r["run_id"] for r in res]
     assert sorted(ids) == list(range(runs + free)), ids  # every run exactly once
     summary = json.loads((out / "summary.json").read_text())
-    assert set(summary) == {"paper", "nis", "momentum"}
+    assert set(summary) == {"paper", "nis", "strain_nis", "momentum"}
     hours = sum(r["collision_free_time_s"] for r in res) / 3600
     hits = [r for r in res if r["kind"] == "hit"]
     for d, s in summary.items():
@@ -132,8 +132,14 @@ def _check_report(out: Path, runs: int, free: int) -> None:
         assert (r["collision_alone_deflection_peak"] is not None) == left
         assert r["hit_out_of_range"] + r["reaction_out_of_range"] == left
     assert (out / "report.md").is_file() and (out / "detection.png").stat().st_size > 1000
-    # the truth: every hit is a real impulse at its drawn place; the NIS detects them at once
-    assert all(r["detectors"]["nis"]["detected"] for r in hits)
+    # the truth: every hit is a real impulse at its drawn place; the detector the shipped reaction
+    # acts on (strain_nis, calibrated on the mismatch family) detects every one of them
+    missed = [
+        (r["run_id"], r["link"], r["impulse_Ns"])
+        for r in hits
+        if not r["detectors"]["strain_nis"]["detected"]
+    ]
+    assert not missed, missed
     assert not any(r.get("error") for r in res)
 
 
@@ -326,9 +332,9 @@ def test_a_contact_the_stop_keeps_inside_is_evidence_though_motors_off_would_lea
 
     sc = load(SCENARIOS / "obstacle_link2.yaml", ["duration=2.0"]).data
     spec = RunSpec(0, "obstacle", 7, 2, 0.2, 1.4, None, sc)
-    r = evaluate_run(spec, ["nis"], 0.005)
+    r = evaluate_run(spec, ["strain_nis"], 0.02)  # the scenario's reaction acts on strain_nis
     assert r.get("error") is None, r.get("error")
-    assert r["contact"] and r["detectors"]["nis"]["detected"]
+    assert r["contact"] and r["detectors"]["strain_nis"]["detected"]
     assert max(r["deflection_peak"]) <= 0.05
     assert not r["hit_out_of_range"] and not r["reaction_out_of_range"]
     assert r["collision_alone_deflection_peak"] is None

@@ -32,7 +32,7 @@ def test_runner_equals_the_launched_graph(tmp_path):
     msgs = read_bag(bag)
     off = run_scenario(load(resolve_scenario("obstacle_link2")))
     k_graph = round(stamp_s(msgs["/flexarm/collision"][0][1]) * 1000)
-    # the contact begins in the interval before sample 1400; the shipped strain NIS sees it a few ms on
+    # the shipped (calibrated) strain NIS sees the contact within a few ms of its first sample
     assert off.detection_sample == k_graph and 1401 <= k_graph <= 1405, (off.detection_sample, k_graph)
     tips = _series(msgs, "/flexarm/ground_truth", lambda m: (m.tip.x, m.tip.y))
     cmds = _series(msgs, "/flexarm/torque_command", lambda m: tuple(m.torque))

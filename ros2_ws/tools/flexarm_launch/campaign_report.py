@@ -17,7 +17,8 @@ Per detector (``summary.json``: ``{"nis": {...}, "paper": {...}, "momentum": {..
   that stayed inside the model (no range stop: ``runs_out_of_range`` counts the others);
 * ``roc``: the threshold swept offline over the recorded statistics (no re-run): detection
   probability (window maximum above it) against false alarms per run (pre-impact maximum);
-* ``detection_by_impulse``: per link, the detection rate in 8 bins of |impulse|, and
+* ``detection_by_impulse``: per link, the detection rate in 8 bins of |impulse| (the link's own
+  range), and
   ``smallest_detectable_impulse_Ns``: per link the lower edge of the lowest bin from which on
   every bin has >= 95 % of its hits detected (None: no such bin);
 * ``detection_by_position``: per link, the detection rate in 8 bins of the hit's position along
@@ -84,15 +85,18 @@ def _detected_at(r: dict[str, Any], d: str, level: float) -> bool:
 
 
 def detection_by_impulse(hits: list[dict[str, Any]], detected: list[bool]) -> dict[str, Any]:
-    """Per link: detection rate in IMPULSE_BINS bins of |impulse| and the smallest detectable impulse."""
+    """Per link: detection rate in IMPULSE_BINS bins of |impulse| and the smallest detectable impulse.
+
+    The bins span each link's own drawn impulses (a campaign draws one range per link).
+    """
     out: dict[str, Any] = {}
     if not hits:
         return out
     imp_all = np.array([abs(r["impulse_Ns"]) for r in hits])
-    edges = np.linspace(imp_all.min(), imp_all.max() + 1e-12, IMPULSE_BINS + 1)
     for link in sorted({int(r["link"]) for r in hits}):
         sel = [i for i, r in enumerate(hits) if int(r["link"]) == link]
         imp = imp_all[sel]
+        edges = np.linspace(imp.min(), imp.max() + 1e-12, IMPULSE_BINS + 1)
         det = np.array([detected[i] for i in sel], dtype=float)
         idx = np.clip(np.digitize(imp, edges) - 1, 0, IMPULSE_BINS - 1)
         n = [int(np.sum(idx == b)) for b in range(IMPULSE_BINS)]
@@ -412,7 +416,7 @@ def write_report(
         "runs; "
         f"seed {c['seed']}; truth model {c['truth'] or 'the filter model'}; reaction {c['reaction']}; "
         f"events from `{c['detector']}`; a hit counts as detected within "
-        f"{1e3 * float(c.get('detection_window', 0.005)):g} ms of the impact.",
+        f"{1e3 * float(c.get('detection_window', 0.02)):g} ms of the impact.",
         "",
         "| detector | threshold | detection rate | delay p50 / p95 (ms) | false alarms (per hour, 95 %) | "
         "link right | position error p50 (m) | impulse error p50 | hold error p95 (mm) |",

@@ -18,8 +18,10 @@ campaign seed and the run's id. Keys:
   side by side from the recorded statistics (``paper``: r(k) > ε, ``nis``: NIS > its threshold,
   ``strain_nis``: the strain channels' NIS, ``momentum``: the rigid arm's generalized-momentum
   residual, joints only, run beside the UKF);
-* ``detection_window`` (s, default 5 ms): a hit counts as detected when its detector's event comes
-  within this long of the impact (and no false alarm came before);
+* ``detection_window`` (s, default 20 ms): a hit counts as detected when its detector's event comes
+  within this long of the impact (and no false alarm came before). 20 ms, because a hit on link 1's
+  tip unit shows in the strain only as the first modes rise: at the shipped, calibrated thresholds
+  the strain NIS sees it 5-15 ms on (the delay is reported beside the rate);
 * ``obstacles``: ``runs`` runs in which the arm runs into a fixed post instead of an impulse
   hit: the post is placed so that link ``links`` at ``position`` (fraction of L_i) meets it at
   ``time`` [lo, hi] s of the nominal motion (``campaign_obstacles.place_obstacle``);
@@ -60,7 +62,7 @@ DEFAULTS: dict[str, Any] = {
     "reaction": "suspend",
     "detector": "nis",
     "detectors": ["paper", "nis"],
-    "detection_window": 0.005,
+    "detection_window": 0.02,
     "obstacles": {
         "runs": 0,
         "links": [1, 2],
