@@ -46,7 +46,7 @@ bench: setup      ## benchmarks: print figures (no pass/fail)
 bench-campaign: setup  ## 1000 calibrated mismatch runs on the embedded Dask cluster (~15 min)
 	$(ACT) && python bench/bench_campaign.py
 
-bench-false-alarms: setup  ## 3.7 h of collision-free mismatch runs: each detector's false-alarm rate, 95 % interval (~1 h)
+bench-false-alarms: setup  ## 3.7 h of collision-free mismatch runs: each detector's false-alarm rate, 95 % interval (~30 min)
 	$(ACT) && python bench/bench_false_alarms.py
 
 clean:

@@ -10,9 +10,10 @@ the false alarms, the rate per hour with its exact 95 % interval (two-sided Garw
 campaign report gives it) and the one-sided 95 % upper bound, and the wall time.
 
 Zero events in h hours bound the rate at 3.69 / h per hour (two-sided 95 %) and 3.00 / h
-(one-sided): 3.7 h (the default) is what "≤ 1 per hour at 95 %" needs with no event. Takes about
-an hour on 2 cores: ``make bench-false-alarms`` or ``python bench/bench_false_alarms.py [--hours H]
-[--workers N] [--out DIR]``; an interrupted run is finished with ``--out DIR --resume``.
+(one-sided): 3.7 h (the default) is what "≤ 1 per hour at 95 %" needs with no event. Takes 29 min
+on 2 cores (measured: 1731 s with the calibration): ``make bench-false-alarms`` or
+``python bench/bench_false_alarms.py [--hours H] [--workers N] [--out DIR]``; an interrupted run is
+finished with ``--out DIR --resume``.
 """
 
 from __future__ import annotations

@@ -3,7 +3,9 @@
 # beside it). The thresholds (one false alarm per hour) and the strain model error come from
 # ../calibration/mismatch.yaml: calibrated on the family of arms the mismatch campaign draws (N = 6,
 # E +-10 %, tip masses +-15 %, hub inertias +-10 %), not on the filter's own model, so that an arm
-# that is not the model does not false-alarm (on that family: no false alarm in 3.7 h, README).
+# that is not the model does not false-alarm (on that family, make bench-false-alarms: 2 false
+# alarms of strain_nis in 3.7 h of collision-free motion, 0.54 per hour, 95 % interval 0.07-1.95;
+# README, "Detection").
 # On the filter's own model they are conservative. Why the strain NIS: design.md, "blind zone".
 name: nis_collision
 duration: 3.0

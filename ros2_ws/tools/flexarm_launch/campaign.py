@@ -322,7 +322,10 @@ def run_campaign(
             processes=True,
             host="127.0.0.1",
             dashboard_address=None,
-            silence_logs=logging.ERROR,
+            # CRITICAL, not ERROR: at the cluster's close a worker's heartbeat can meet the closed
+            # scheduler and log a traceback for nothing (seen after a 29-min run); a run's own
+            # error still comes back through its future
+            silence_logs=logging.CRITICAL,
         )
     client = Client(cluster if cluster is not None else scheduler)
     try:

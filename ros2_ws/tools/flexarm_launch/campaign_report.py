@@ -24,6 +24,8 @@ Per detector (``summary.json``: ``{"nis": {...}, "paper": {...}, "momentum": {..
 * ``detection_by_position``: per link, the detection rate in 8 bins of the hit's position along
   the link (m, from the link's drawn range), and ``bins_below_target``: the bins under 95 %
   (where a blind zone shows);
+* ``against_momentum`` (where ``momentum`` is evaluated too): per link this detector's smallest
+  detectable impulse over the momentum observer's, ``ratio`` and ``bound`` (:func:`against_momentum`);
 * ``own_isolation`` (the momentum observer): the link its theory gives at its own detections
   (``campaign._momentum_isolation``), whatever detector drove the reaction: ``link_accuracy``,
   and the position error on link 2 (the one link where joint torques give a position);
@@ -317,6 +319,38 @@ def summarize_campaign(
         out[d]["obstacles"] = _obstacles(obs, d)
         out[d]["range"] = _range(ok)
         out[d]["stops"] = _stops(ok)
+    if "momentum" in out:
+        for d in out:
+            if d != "momentum":
+                out[d]["against_momentum"] = against_momentum(
+                    out[d]["detection_by_impulse"], out["momentum"]["detection_by_impulse"]
+                )
+    return out
+
+
+def against_momentum(mine: dict[str, Any], momentum: dict[str, Any]) -> dict[str, Any]:
+    """Per link, a detector's smallest detectable impulse over the momentum observer's (issue #25).
+
+    Both at their own calibrated thresholds (the same false-alarm rate where the campaign is
+    calibrated). ``ratio`` is exact where both have one; ``bound`` says what it is otherwise:
+    ``"<"`` where the observer detects no bin of the drawn range (its smallest is above the largest
+    hit drawn, so the ratio is below mine / the range's top), ``">"`` where this detector detects none
+    and the observer does, None where neither does (no ratio: draw larger hits).
+    """
+    out: dict[str, Any] = {}
+    for link in sorted(set(mine) & set(momentum)):
+        a = mine[link]["smallest_detectable_impulse_Ns"]
+        b = momentum[link]["smallest_detectable_impulse_Ns"]
+        top = float(momentum[link]["edges_Ns"][-1])
+        if a is not None and b is not None:
+            ratio, bound = a / b, "="
+        elif a is not None:
+            ratio, bound = a / top, "<"
+        elif b is not None:
+            ratio, bound = float(mine[link]["edges_Ns"][-1]) / b, ">"
+        else:
+            ratio, bound = None, None
+        out[link] = {"smallest_Ns": a, "momentum_smallest_Ns": b, "ratio": ratio, "bound": bound}
     return out
 
 
@@ -348,7 +382,8 @@ def _figures(results: list[dict[str, Any]], summary: dict[str, Any], out: Path) 
     ax2.set(ylabel="hits detected in the window, no false alarm before", ylim=(-0.05, 1.05))
     for ax in (ax1, ax2):
         ax.grid(True, alpha=0.3)
-        ax.legend()
+        if ax.get_legend_handles_labels()[0]:  # a collision-free campaign draws no curve
+            ax.legend()
     fig.tight_layout()
     p = out / "detection.png"
     fig.savefig(p, dpi=100)
@@ -442,6 +477,16 @@ def write_report(
     for d, s in summary.items():
         sd = s["smallest_detectable_impulse_Ns"]
         lines.append(f"- {d}: " + ", ".join(f"link {k}: {f(v)} N s" for k, v in sd.items()))
+    for d, s in summary.items():
+        am = s.get("against_momentum")
+        if am:
+            lines.append(
+                f"- {d} against the momentum observer (smallest detectable, ratio; goal <= 0.5): "
+                + ", ".join(
+                    f"link {k}: {'' if v['bound'] in ('=', None) else v['bound'] + ' '}{f(v['ratio'])}"
+                    for k, v in am.items()
+                )
+            )
     lines += [
         "",
         "Detection by position along the link (rate in each of 8 bins, hits in brackets; a bin under "
