@@ -3,6 +3,7 @@
 """Scenario validation of ``flexarm launch`` (pure: no process is started)."""
 
 import pytest
+import yaml
 from flexarm_launch.node_params import SCENARIO_DIR, node_parameters, resolve_scenario
 from flexarm_launch.scenario import ScenarioError, apply_set, load, validate
 
@@ -50,9 +51,19 @@ def test_switching_the_detector_never_inherits_the_other_threshold():
     ukf = node_parameters(sc, autostart=True, min_subscribers=1)["ukf"]
     assert ukf["detector"] == "nis" and "nis_threshold" not in ukf  # the chi-square quantile, not 1e-7
     assert ukf["paper_threshold"] == 1e-7
+    # nis_collision names no paper threshold: the shipped calibration's (its parameter_files) stands,
+    # not the nis one and not the scenario default
+    cal = yaml.safe_load((SCENARIO_DIR.parent / "calibration" / "mismatch.yaml").read_text())
+    cal = cal["/**/ukf"]["ros__parameters"]
     sc = load(resolve_scenario("nis_collision"), ["detector.method=paper"])
     ukf = node_parameters(sc, autostart=True, min_subscribers=1)["ukf"]
-    assert ukf["detector"] == "paper" and ukf["paper_threshold"] == 1e-7
+    assert ukf["detector"] == "paper" and ukf["paper_threshold"] == cal["paper_threshold"] != 1e-7
+    # a threshold the user names wins over the parameter files
+    sc = load(resolve_scenario("nis_collision"), ["detector.method=paper", "detector.paper_threshold=2e-6"])
+    ukf = node_parameters(sc, autostart=True, min_subscribers=1)["ukf"]
+    assert ukf["paper_threshold"] == 2e-6 and ukf["strain_nis_threshold"] == cal["strain_nis_threshold"]
+    sc = load(resolve_scenario("nis_collision"), ["detector.strain_nis_threshold=40"])
+    assert node_parameters(sc, autostart=True, min_subscribers=1)["ukf"]["strain_nis_threshold"] == 40.0
     sc = load(resolve_scenario("nis_collision"), ["dt=0.002", "duration=2.0", "collision.time=0.5"])
     params = node_parameters(sc, autostart=True, min_subscribers=1)
     assert (

@@ -105,6 +105,8 @@ def node_parameters(sc: Scenario, *, autostart: bool, min_subscribers: int) -> d
     # own keys, and the scenario's raw `parameters` over both
     for node, over in sc.file_parameters.items():
         out[node].update(over)
+    for key in sc.explicit_thresholds:  # a threshold the scenario names wins over the files
+        ukf[key] = float(det[key])
     for node, over in d["parameters"].items():
         if node in out:
             out[node].update(over)

@@ -127,6 +127,9 @@ class Scenario:
     source: str
     #: node -> flat parameters read from ``parameter_files`` (in order; later files win)
     file_parameters: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
+    #: the ``detector`` thresholds the scenario (or ``--set``) names itself: they win over
+    #: ``parameter_files`` (a threshold left out comes from the files, e.g. a calibration)
+    explicit_thresholds: frozenset[str] = frozenset()
 
     def __getitem__(self, key: str) -> Any:
         return self.data[key]
@@ -375,7 +378,9 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
         for node, params in read_parameter_file(path, f"parameter_files[{i}]").items():
             file_params.setdefault(node, {}).update(params)
     d["parameter_files"] = resolved
-    return Scenario(data=d, source=source, file_parameters=file_params)
+    named = data.get("detector") if isinstance(data.get("detector"), dict) else {}
+    explicit = frozenset(k for k, v in named.items() if k.endswith("_threshold") and v is not None)
+    return Scenario(data=d, source=source, file_parameters=file_params, explicit_thresholds=explicit)
 
 
 def _parameter_file(key: str, f: Any, base_dir: Path | None) -> Path:
