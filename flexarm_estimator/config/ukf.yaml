@@ -70,6 +70,12 @@
     # the rate estimates noisy for the whole hold, and the hold drifts off (core/estimator.py)
     reopen_quiet_time: 0.02       # s
     reopen_factor: 100.0          # -, >= 1
+    # the event's onset (CollisionEvent.estimated_time, where the hold point of eq. 54 is read): the
+    # earlier of the isolator's and a hinge fit (a level, then a ramp) of the whitened strain innovations
+    # before the event. A contact's force grows from zero and is detected 5-120 ms after the first touch
+    # (core/onset.py; 0 = off)
+    onset_search: 0.06            # s: the first search; where the ramp began before it, up to onset_lookback
+    onset_lookback: 0.2           # s
     isolation: true               # GLR fit of link, position, impulse on each event (beyond the paper; ~ms per event)
     # s: an output-error fit over this window after the event refines link, position and impulse
     # (published on collision_isolation; 0 = off). Weighted with V above (core/isolation.py)

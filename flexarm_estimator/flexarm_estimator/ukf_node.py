@@ -271,6 +271,8 @@ class UkfNode(FlexarmNode):
                 ev.position = float(iso.position)
                 ev.impulse = float(iso.impulse)
                 ev.estimated_time = ns_to_stamp(iso.onset)
+            if est.onset_ns is not None:  # the earlier of the isolator's and the raised run's (core/onset.py)
+                ev.estimated_time = ns_to_stamp(est.onset_ns)
             self.emit(self.pub_col, ev)
             self._log_event(est, mon, sel, r, iso)
         if est.refined_isolation is not None:

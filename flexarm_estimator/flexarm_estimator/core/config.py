@@ -22,6 +22,7 @@ from .detectors import CollisionMonitor, nis_threshold
 from .estimator import CollisionEstimator
 from .isolation import ImpactIsolator
 from .momentum import MomentumError, MomentumObserver, RigidArm
+from .onset import OnsetTracker
 from .parameters import EVENT_COV_DEFAULTS, P0_UNITS, UKF_PARAMETERS
 from .ukf import FlexArmUKF
 
@@ -108,6 +109,8 @@ class UkfSettings:
     reopen_while_detected: bool
     reopen_quiet_time: float
     reopen_factor: float
+    onset_search: float
+    onset_lookback: float
     max_gap: int
     log_throttle_period: float
 
@@ -295,6 +298,14 @@ def build_estimator(s: UkfSettings, model: Any = None) -> CollisionEstimator:
             else None
         ),
         momentum=momentum,
+        onset=(
+            OnsetTracker(
+                max(4, round(s.onset_search / float(model.dt))),
+                max(4, round(max(s.onset_lookback, s.onset_search) / float(model.dt))),
+            )
+            if s.onset_search > 0.0
+            else None
+        ),
     )
 
 

@@ -14,9 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .assembler import ReadySample
-from .detectors import CollisionMonitor, MonitorOutput, block_nis
+from .detectors import STRAIN_CHANNELS, CollisionMonitor, MonitorOutput, block_nis
 from .isolation import ImpactIsolator, Isolation
 from .momentum import MomentumObserver, MomentumSample
+from .onset import OnsetTracker, whitened
 from .ukf import FlexArmUKF, UpdateResult
 
 
@@ -36,6 +37,9 @@ class Estimate:
     refined_isolation : the output-error fit over the isolator's window, at the sample that completes
         the window after an event (None otherwise).
     momentum : the momentum observer's residual and statistic (None when it is off).
+    onset_ns : at a collision event, its estimated onset (ns; CollisionEvent.estimated_time): the
+        earlier of the isolator's and the hinge fit of the strain innovations before the event
+        (``onset.py``); the event's own stamp when neither gives one. None otherwise.
 
     """
 
@@ -48,6 +52,7 @@ class Estimate:
     isolation: Isolation | None = None
     refined_isolation: Isolation | None = None
     momentum: MomentumSample | None = None
+    onset_ns: int | None = None
 
 
 class CollisionEstimator:
@@ -95,6 +100,8 @@ class CollisionEstimator:
     momentum : the generalized-momentum observer (``momentum.py``) run on the same samples (None:
         off, its statistic is 0). It restarts where the filter does and after a gap (its filters
         need consecutive samples).
+    onset : the hinge onset of the strain innovations at an event (``onset.py``; None: off, the
+        onset is the isolator's). It restarts with the filter and across gaps.
     """
 
     def __init__(
@@ -110,9 +117,11 @@ class CollisionEstimator:
         reopen_factor: float = 100.0,
         event_observation_covariance: np.ndarray | None = None,
         momentum: MomentumObserver | None = None,
+        onset: OnsetTracker | None = None,
     ) -> None:
         self.ukf = ukf
         self.momentum = momentum
+        self.onset = onset
         self._V_nominal = np.array(ukf.V, dtype=float)
         self._V_event = (
             None if event_observation_covariance is None else np.asarray(event_observation_covariance, float)
@@ -151,6 +160,8 @@ class CollisionEstimator:
         self.monitor.reset()
         if self.momentum is not None:
             self.momentum.reset()
+        if self.onset is not None:
+            self.onset.reset()
         self._episode = self._latched = False
         if self.isolator is not None:
             self.isolator.reset()
@@ -204,7 +215,15 @@ class CollisionEstimator:
                 if self.isolator.window > 0:
                     self.isolator.begin_refinement(sample.t_ns)
         sel = mon.selected
+        onset_ns = None
+        if self.onset is not None:
+            if restarted or len(sample.torques) != 1:
+                self.onset.reset()
+            self.onset.update(sample.t_ns, whitened(result.innovation, result.S, STRAIN_CHANNELS))
         if mon.event:
+            # the earlier of the isolator's onset and the hinge fit's (onset.py)
+            cands = [t for t in (None if iso is None else iso.onset, self._raised_onset()) if t is not None]
+            onset_ns = int(min(cands)) if cands else int(sample.t_ns)
             self._episode, self._quiet, self._latched = True, 0, True
             if self._V_event is not None:
                 self.ukf.V = self._V_event.copy()  # the left-out modes ring from now on
@@ -241,4 +260,8 @@ class CollisionEstimator:
             isolation=iso,
             refined_isolation=refined,
             momentum=mom,
+            onset_ns=onset_ns,
         )
+
+    def _raised_onset(self) -> int | None:
+        return None if self.onset is None else self.onset.onset()

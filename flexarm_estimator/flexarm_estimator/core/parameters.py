@@ -198,6 +198,15 @@ UKF_PARAMETERS: tuple[Param, ...] = (
     ),
     Param("reopen_factor", "double", 100.0, "re-opening starts again above this times the threshold", ge=1.0),
     Param(
+        "onset_search",
+        "double",
+        0.06,
+        "event onset: hinge fit of the whitened strain innovations over this long (0: isolator's only)",
+        "s",
+        ge=0.0,
+    ),
+    Param("onset_lookback", "double", 0.2, "the onset search extends to this long", "s", gt=0.0),
+    Param(
         "isolation", "bool", True, "GLR fit of link, position and impulse on each event (beyond the paper)"
     ),
     Param(

@@ -197,7 +197,8 @@ def run_scenario(sc: Scenario, progress: Any = None, passive_from: int | str | N
                 rec["momentum"][k], rec["momentum_residual"][k] = e.momentum.statistic, e.momentum.residual
             if e.monitor.event:
                 sel, iso = e.monitor.selected, e.isolation
-                onset = iso.onset if iso is not None else t_ns  # CollisionEvent.estimated_time (ns)
+                # CollisionEvent.estimated_time (ns): the estimator's onset (core/onset.py)
+                onset = e.onset_ns if e.onset_ns is not None else (iso.onset if iso is not None else t_ns)
                 events.append(
                     {
                         "k": k,
