@@ -172,6 +172,10 @@
     # command held instead of zero can already be the law's answer to the hit (up to the torque limit).
     # A sustained contact is different (the arm coasts on into the post): the obstacle scenarios set 0.
     stop_coast_time: 0.03
+    # a collision whose estimated onset (CollisionEvent.estimated_time) lies this long (s) or more before
+    # its detection is a contact, a force that grew from zero (flexarm_estimator core/onset.py): no
+    # coasting, its stop is planned at once; 0: every collision coasts
+    contact_onset_time: 0.0
     # receding horizon: the stop is planned again from the estimate this often (s) until stop_horizon has
     # passed (each plan starts from the estimate, so the filter model's error does not accumulate); 0: once
     stop_replan_period: 0.02

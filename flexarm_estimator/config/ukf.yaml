@@ -76,6 +76,9 @@
     # (core/onset.py; 0 = off)
     onset_search: 0.06            # s: the first search; where the ramp began before it, up to onset_lookback
     onset_lookback: 0.2           # s
+    # an event whose onset lies this long (s) or more before it is a contact: its P is re-opened while it
+    # lasts, as reopen_while_detected does for every event (0: off)
+    contact_onset_time: 0.0       # s
     isolation: true               # GLR fit of link, position, impulse on each event (beyond the paper; ~ms per event)
     # s: an output-error fit over this window after the event refines link, position and impulse
     # (published on collision_isolation; 0 = off). Weighted with V above (core/isolation.py)

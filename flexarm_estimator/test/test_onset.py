@@ -142,3 +142,36 @@ def test_an_impulse_keeps_the_isolators_onset(model, link, x, s0, k_c):
     assert k_c <= k_d <= k_c + 15
     # never before the impact (the first sample holding the jump is k_c), never after the isolator's
     assert k_c - 1 <= e.onset_ns // MS <= e.isolation.onset // MS, (e.onset_ns, e.isolation.onset, k_c, k_d)
+
+
+def _run_on(model, est, torque, samples, obstacle=None, impulse=None, seed=0):
+    plant = sim.Plant(
+        model, seed=seed, process_noise_states="rates", obstacles=(obstacle,) if obstacle else ()
+    )
+    plant.reset(model.state(theta=THETA0))
+    if impulse is not None:
+        plant.schedule(impulse)
+    f, events = np.zeros(2), 0
+    for k in range(samples):
+        torques = (f,) if k else ()
+        e = est.process(ReadySample(k * MS, plant.measure(), torques, ("command",) * len(torques), k == 0))
+        events += int(e.monitor.event)
+        f = np.asarray(torque(k), dtype=float)
+        plant.step(f)
+    return est, events
+
+
+def test_a_contact_is_reopened_while_it_lasts_an_impulse_is_not(model):
+    """contact_onset_time: an event whose onset lies long before it re-opens P while the contact pushes."""
+    a = THETA0[0] + 0.08
+    post = Obstacle(x=0.15 * math.cos(a), y=0.15 * math.sin(a), radius=0.01)
+    push = lambda k: (0.15, 0.0)  # noqa: E731  # detected ~13 samples after the touch, onset ~3 after it
+    est, n = _run_on(model, _estimator(model, contact_onset_time=0.006), push, 400, post)
+    assert n >= 1 and est.reopened_samples > 0
+    off, n = _run_on(model, _estimator(model), push, 400, post)
+    assert n >= 1 and off.reopened_samples == 0  # the defaults: reopen_while_detected off, 0 here
+    hit = sim.Impulse(link=1, position=0.2, time=0.2996, impulse=0.06)
+    imp, n = _run_on(
+        model, _estimator(model, contact_onset_time=0.006), lambda k: (0.0, 0.0), 600, impulse=hit
+    )
+    assert n >= 1 and imp.reopened_samples == 0

@@ -113,6 +113,7 @@ class ControllerConfig:
     stop_horizon: float
     stop_block: float
     stop_coast_time: float
+    contact_onset_time: float
     stop_replan_period: float
     suspend_at: float
     dt: float = 1e-3  # Δt of the model (s): the same as the plant's and the ukf's

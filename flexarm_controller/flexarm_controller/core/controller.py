@@ -649,10 +649,20 @@ class TipController:
             self.collisions_ignored += 1
             return msg
         self.compliant = reaction == "compliant"
+        # a contact (the estimator's onset well before the detection: a force that grew from zero)
+        # is stopped at once: coasting presses the arm on into the post (design.md)
+        lead = None if t_onset is None else t_d - float(t_onset)
+        contact = (
+            self.cfg.contact_onset_time > 0.0 and lead is not None and lead >= self.cfg.contact_onset_time
+        )
+        if contact:
+            note = (
+                note + "; " if note else ""
+            ) + f"a contact (onset {1e3 * lead:.0f} ms before): no coasting"
         if self._stop is not None:
             # coast first (the estimate settles); compliant: to rest within the budget, then yield
             target = None if self.compliant else self._stop.target
-            self._request_plan("collision", target, coast=True, coast_torque=np.zeros(2))
+            self._request_plan("collision", target, coast=not contact, coast_torque=np.zeros(2))
         self._usual = None
         return f"{msg}; {hp.describe()}; reaction {reaction}" + (f": {note}" if note else "")
 

@@ -338,6 +338,15 @@ SMC_PARAMETERS: tuple[Param, ...] = (
         ge=0.0,
     ),
     _p(
+        "contact_onset_time",
+        "double",
+        0.0,
+        "a collision whose estimated onset lies this long before its detection is a contact: "
+        "no coasting, its stop is planned at once (0: off)",
+        "s",
+        ge=0.0,
+    ),
+    _p(
         "stop_replan_period",
         "double",
         0.02,

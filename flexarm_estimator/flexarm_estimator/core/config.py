@@ -111,6 +111,7 @@ class UkfSettings:
     reopen_factor: float
     onset_search: float
     onset_lookback: float
+    contact_onset_time: float
     max_gap: int
     log_throttle_period: float
 
@@ -306,6 +307,7 @@ def build_estimator(s: UkfSettings, model: Any = None) -> CollisionEstimator:
             if s.onset_search > 0.0
             else None
         ),
+        contact_onset_s=s.contact_onset_time,
     )
 
 

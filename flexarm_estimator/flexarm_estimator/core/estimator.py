@@ -102,6 +102,9 @@ class CollisionEstimator:
         need consecutive samples).
     onset : the hinge onset of the strain innovations at an event (``onset.py``; None: off, the
         onset is the isolator's). It restarts with the filter and across gaps.
+    contact_onset_s : an event whose onset lies this long (s) or more before it is a contact (a
+        force that grew from zero, not an impulse: ``onset.py``): its episode re-opens P as
+        ``reopen_while_detected`` does, until the detector re-arms (None or 0: never).
     """
 
     def __init__(
@@ -118,6 +121,7 @@ class CollisionEstimator:
         event_observation_covariance: np.ndarray | None = None,
         momentum: MomentumObserver | None = None,
         onset: OnsetTracker | None = None,
+        contact_onset_s: float | None = None,
     ) -> None:
         self.ukf = ukf
         self.momentum = momentum
@@ -135,6 +139,10 @@ class CollisionEstimator:
         self.reopen_while_detected = bool(reopen_while_detected)
         self._episode = False  # P is re-opened on every sample of an episode
         self._latched = False  # a collision event was raised and the detector has not re-armed
+        self._contact = False  # the latched collision's onset lay contact_onset_ns before its event
+        self.contact_onset_ns = (
+            None if contact_onset_s is None or contact_onset_s <= 0 else round(1e9 * contact_onset_s)
+        )
         self._quiet = 0
         self.reopen_quiet = max(1, int(reopen_quiet))
         self.reopen_factor = float(reopen_factor)
@@ -162,7 +170,7 @@ class CollisionEstimator:
             self.momentum.reset()
         if self.onset is not None:
             self.onset.reset()
-        self._episode = self._latched = False
+        self._episode = self._latched = self._contact = False
         if self.isolator is not None:
             self.isolator.reset()
 
@@ -224,11 +232,15 @@ class CollisionEstimator:
             # the earlier of the isolator's onset and the hinge fit's (onset.py)
             cands = [t for t in (None if iso is None else iso.onset, self._raised_onset()) if t is not None]
             onset_ns = int(min(cands)) if cands else int(sample.t_ns)
+            # a ramp that began long before the event: a contact, re-opened while it lasts
+            self._contact = (
+                self.contact_onset_ns is not None and sample.t_ns - onset_ns >= self.contact_onset_ns
+            )
             self._episode, self._quiet, self._latched = True, 0, True
             if self._V_event is not None:
                 self.ukf.V = self._V_event.copy()  # the left-out modes ring from now on
         elif self._latched and self.monitor.selected_armed:
-            self._latched = False  # the detector re-armed: the collision is over
+            self._latched = self._contact = False  # the detector re-armed: the collision is over
         if not mon.event and self._latched and sel.statistic > self.reopen_factor * sel.threshold:
             self._episode, self._quiet = True, 0  # the contact still pushes: re-open again
         elif not mon.event and self._episode:
@@ -238,7 +250,7 @@ class CollisionEstimator:
             if self._quiet >= self.reopen_quiet:
                 self._episode = False
         if self.event_covariance is not None and (
-            mon.event or (self.reopen_while_detected and self._episode)
+            mon.event or ((self.reopen_while_detected or self._contact) and self._episode)
         ):
             self.ukf.P = self.ukf.P + np.diag(self.event_covariance)  # re-open P(k|k) after the jump
             if not mon.event:

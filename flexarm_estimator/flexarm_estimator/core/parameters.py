@@ -207,6 +207,14 @@ UKF_PARAMETERS: tuple[Param, ...] = (
     ),
     Param("onset_lookback", "double", 0.2, "the onset search extends to this long", "s", gt=0.0),
     Param(
+        "contact_onset_time",
+        "double",
+        0.0,
+        "an event whose onset lies this long before it is a contact: re-opened while it lasts (0: off)",
+        "s",
+        ge=0.0,
+    ),
+    Param(
         "isolation", "bool", True, "GLR fit of link, position and impulse on each event (beyond the paper)"
     ),
     Param(

@@ -52,7 +52,7 @@ import yaml
 from flexarm_tools.sensor_bag import _POT, _STRAIN, BagDataError, BagSensorData, read_bag
 
 from flexarm_launch.campaign_calibrate import (
-    DISARMED,
+    DISARMED_DETECTORS,
     calibration_values,
     model_error_pass,
     run_statistics,
@@ -141,13 +141,7 @@ def ukf_parameters(
             raise CalibrationError(f"--arm-params {arm_params}: no such file")
         params["arm_params_file"] = str(ap.resolve())
     # the momentum observer runs beside the filter: it needs only the potentiometers and the commands
-    params.update(
-        nis_threshold=DISARMED,
-        paper_threshold=DISARMED,
-        strain_nis_threshold=DISARMED,
-        momentum_threshold=DISARMED,
-        momentum_observer=True,
-    )
+    params.update(DISARMED_DETECTORS)
     return params, str(sc["name"])
 
 

@@ -192,6 +192,9 @@ def evaluate_run(spec: RunSpec, detectors: list[str], window_s: float) -> dict[s
             out["isolation_event"] = _isolation(ev, spec)
             out["isolation"] = _isolation(ev.get("refined"), spec) or out["isolation_event"]
             out["isolation_refined"] = ev.get("refined") is not None
+            # the event's onset (CollisionEvent.estimated_time) against the truth's first sample
+            out["onset_error_ms"] = 1e3 * (ev["onset_ns"] * 1e-9 - first_visible * dt)
+            out["onset_before_event_ms"] = 1e3 * (ev["t_ns"] - ev["onset_ns"]) * 1e-9
         hold = summary.get("hold") or {}
         exc = summary.get("excursion") or {}
         rng = summary.get("range") or {}
@@ -373,8 +376,11 @@ def run(args: argparse.Namespace) -> int:
         return exit_codes.BAD_PARAMETER
     out = Path(args.out)
     where = args.scheduler or f"LocalCluster, {args.workers or os.cpu_count()} workers on 127.0.0.1"
-    n = c["runs"] + c["collision_free_runs"]
-    print(f"flexarm campaign: {c['name']}: {n} runs of {c['base_path']} on {where}", file=sys.stderr)
+    n_ob = c["obstacles"]["runs"]
+    n = c["runs"] + c["collision_free_runs"] + n_ob
+    kinds = f"{c['runs']} hits, {c['collision_free_runs']} collision-free, {n_ob} obstacle"
+    head = f"flexarm campaign: {c['name']}: {n} runs ({kinds})"
+    print(f"{head} of {c['base_path']} on {where}", file=sys.stderr)
     try:
         results = run_campaign(
             c,

@@ -59,6 +59,15 @@ CALIBRATION_JSON = "calibration.json"
 PRICE_RATES = (1000.0, 100.0, 10.0, 1.0, 0.1)
 WINDOW_S = 0.02
 DISARMED = 1e300  # a threshold no statistic reaches: collision-free runs without any reaction
+#: the ukf parameters of a calibration run: every detector disarmed, the momentum observer on
+#: (calibrated too; ``flexarm calibrate`` from bags uses the same)
+DISARMED_DETECTORS: dict[str, float | bool] = {
+    "nis_threshold": DISARMED,
+    "paper_threshold": DISARMED,
+    "strain_nis_threshold": DISARMED,
+    "momentum_threshold": DISARMED,
+    "momentum_observer": True,
+}
 
 
 def calibration_scenario(spec: RunSpec, strain_model_error: float | None) -> tuple[Any, float]:
@@ -69,13 +78,7 @@ def calibration_scenario(spec: RunSpec, strain_model_error: float | None) -> tup
     params = {k: dict(v) for k, v in (raw.get("parameters") or {}).items()}
     ukf = params.setdefault("ukf", {})
     # every detector is calibrated, the momentum observer too (as ``flexarm calibrate`` from bags does)
-    ukf.update(
-        nis_threshold=DISARMED,
-        paper_threshold=DISARMED,
-        strain_nis_threshold=DISARMED,
-        momentum_threshold=DISARMED,
-        momentum_observer=True,
-    )
+    ukf.update(DISARMED_DETECTORS)
     if strain_model_error is not None:
         ukf["strain_model_error"] = float(strain_model_error)
     raw["parameters"] = params  # the raw node parameters win over the scenario's detector keys

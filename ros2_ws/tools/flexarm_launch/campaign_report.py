@@ -86,6 +86,17 @@ def _detected_at(r: dict[str, Any], d: str, level: float) -> bool:
     return post is not None and post > level and not (pre is not None and pre > level)
 
 
+def _binned(
+    values: np.ndarray, detected: list[bool], bins: int, pad: float
+) -> tuple[np.ndarray, list[int], list[float | None]]:
+    """Equal bins from the smallest value to the largest (+ pad): edges, hits and detection rate per bin."""
+    edges = np.linspace(values.min(), values.max() + pad, bins + 1)
+    det = np.array(detected, dtype=float)
+    idx = np.clip(np.digitize(values, edges) - 1, 0, bins - 1)
+    n = [int(np.sum(idx == b)) for b in range(bins)]
+    return edges, n, [float(det[idx == b].mean()) if n[b] else None for b in range(bins)]
+
+
 def detection_by_impulse(hits: list[dict[str, Any]], detected: list[bool]) -> dict[str, Any]:
     """Per link: detection rate in IMPULSE_BINS bins of |impulse| and the smallest detectable impulse.
 
@@ -97,12 +108,7 @@ def detection_by_impulse(hits: list[dict[str, Any]], detected: list[bool]) -> di
     imp_all = np.array([abs(r["impulse_Ns"]) for r in hits])
     for link in sorted({int(r["link"]) for r in hits}):
         sel = [i for i, r in enumerate(hits) if int(r["link"]) == link]
-        imp = imp_all[sel]
-        edges = np.linspace(imp.min(), imp.max() + 1e-12, IMPULSE_BINS + 1)
-        det = np.array([detected[i] for i in sel], dtype=float)
-        idx = np.clip(np.digitize(imp, edges) - 1, 0, IMPULSE_BINS - 1)
-        n = [int(np.sum(idx == b)) for b in range(IMPULSE_BINS)]
-        rate = [float(det[idx == b].mean()) if n[b] else None for b in range(IMPULSE_BINS)]
+        edges, n, rate = _binned(imp_all[sel], [detected[i] for i in sel], IMPULSE_BINS, 1e-12)
         smallest = None
         for b in range(IMPULSE_BINS - 1, -1, -1):
             if rate[b] is None:
@@ -129,11 +135,7 @@ def detection_by_position(hits: list[dict[str, Any]], detected: list[bool]) -> d
     for link in sorted({int(r["link"]) for r in hits}):
         sel = [i for i, r in enumerate(hits) if int(r["link"]) == link]
         pos = np.array([float(hits[i]["position_m"]) for i in sel])
-        det = np.array([detected[i] for i in sel], dtype=float)
-        edges = np.linspace(pos.min(), pos.max() + 1e-9, POSITION_BINS + 1)
-        idx = np.clip(np.digitize(pos, edges) - 1, 0, POSITION_BINS - 1)
-        n = [int(np.sum(idx == b)) for b in range(POSITION_BINS)]
-        rate = [float(det[idx == b].mean()) if n[b] else None for b in range(POSITION_BINS)]
+        edges, n, rate = _binned(pos, [detected[i] for i in sel], POSITION_BINS, 1e-9)
         below = [
             [float(edges[b]), float(edges[b + 1])]
             for b in range(POSITION_BINS)
