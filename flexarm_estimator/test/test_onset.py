@@ -86,8 +86,8 @@ def _estimator(model, **over):
     return ecfg.build_estimator(ecfg.parse_settings(values), model=model)
 
 
-def _first_event(model, est, torque, samples, obstacle=None, impulse=None, seed=0):
-    """Open loop under torque(k): (first event's Estimate, its sample, first contact sample)."""
+def _drive(model, est, torque, samples, obstacle=None, impulse=None, seed=0, until_event=True):
+    """Open loop under torque(k): (first event's Estimate, its sample, first contact sample, events)."""
     plant = sim.Plant(
         model, seed=seed, process_noise_states="rates", obstacles=(obstacle,) if obstacle else ()
     )
@@ -95,17 +95,26 @@ def _first_event(model, est, torque, samples, obstacle=None, impulse=None, seed=
     if impulse is not None:
         plant.schedule(impulse)
     f = np.zeros(2)
-    k_touch = None
+    first, k_touch, events = (None, None), None, 0
     for k in range(samples):
         torques = (f,) if k else ()
         e = est.process(ReadySample(k * MS, plant.measure(), torques, ("command",) * len(torques), k == 0))
         if k_touch is None and plant.contact_force > 0.0:
             k_touch = k
         if e.monitor.event:
-            return e, k, k_touch
+            events += 1
+            first = first if first[0] is not None else (e, k)
+            if until_event:
+                break
         f = np.asarray(torque(k), dtype=float)
         plant.step(f)
-    raise AssertionError("no event")
+    return first[0], first[1], k_touch, events
+
+
+def _first_event(model, est, torque, samples, obstacle=None, impulse=None, seed=0):
+    e, k_d, k_touch, _ = _drive(model, est, torque, samples, obstacle, impulse, seed)
+    assert e is not None, "no event"
+    return e, k_d, k_touch
 
 
 @pytest.mark.parametrize("x, torque", [(0.15, 0.3), (0.15, 0.15), (0.25, 0.1), (0.28, 0.15)])
@@ -145,20 +154,7 @@ def test_an_impulse_keeps_the_isolators_onset(model, link, x, s0, k_c):
 
 
 def _run_on(model, est, torque, samples, obstacle=None, impulse=None, seed=0):
-    plant = sim.Plant(
-        model, seed=seed, process_noise_states="rates", obstacles=(obstacle,) if obstacle else ()
-    )
-    plant.reset(model.state(theta=THETA0))
-    if impulse is not None:
-        plant.schedule(impulse)
-    f, events = np.zeros(2), 0
-    for k in range(samples):
-        torques = (f,) if k else ()
-        e = est.process(ReadySample(k * MS, plant.measure(), torques, ("command",) * len(torques), k == 0))
-        events += int(e.monitor.event)
-        f = np.asarray(torque(k), dtype=float)
-        plant.step(f)
-    return est, events
+    return est, _drive(model, est, torque, samples, obstacle, impulse, seed, until_event=False)[3]
 
 
 def test_a_contact_is_reopened_while_it_lasts_an_impulse_is_not(model):
