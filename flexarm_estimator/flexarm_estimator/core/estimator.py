@@ -230,7 +230,7 @@ class CollisionEstimator:
             self.onset.update(sample.t_ns, whitened(result.innovation, result.S, STRAIN_CHANNELS))
         if mon.event:
             # the earlier of the isolator's onset and the hinge fit's (onset.py)
-            cands = [t for t in (None if iso is None else iso.onset, self._raised_onset()) if t is not None]
+            cands = [t for t in (None if iso is None else iso.onset, self._hinge_onset()) if t is not None]
             onset_ns = int(min(cands)) if cands else int(sample.t_ns)
             # a ramp that began long before the event: a contact, re-opened while it lasts
             self._contact = (
@@ -275,5 +275,5 @@ class CollisionEstimator:
             onset_ns=onset_ns,
         )
 
-    def _raised_onset(self) -> int | None:
+    def _hinge_onset(self) -> int | None:
         return None if self.onset is None else self.onset.onset()
